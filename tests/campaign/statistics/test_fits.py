@@ -89,6 +89,47 @@ def test_lognormal_03_vs_gumbel_inseparable_even_with_known_parameters():
     assert stats.norm.cdf(np.sqrt(N) * d.mean() / d.std()) < 0.80
 
 
+def _minimax_rate(p_law, q_law, rng, trials=2000):
+    """Best equal-error rate of ANY test of p_law against q_law on N draws, both known.
+
+    The Neyman-Pearson likelihood-ratio test with the threshold that equalises the two
+    error rates; a point outside one law's support counts for the other law.
+    """
+    xp = p_law.rvs(size=(trials, N), random_state=rng)
+    xq = q_law.rvs(size=(trials, N), random_state=rng)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sp = np.sum(p_law.logpdf(xp) - q_law.logpdf(xp), axis=1)
+        sq = np.sum(p_law.logpdf(xq) - q_law.logpdf(xq), axis=1)
+    sp, sq = np.nan_to_num(sp, nan=np.inf), np.nan_to_num(sq, nan=-np.inf)
+    t = np.unique(np.concatenate([sp, sq]))
+    right_p = 1.0 - np.searchsorted(np.sort(sp), t, side="right") / trials  # P(sp > t)
+    right_q = np.searchsorted(np.sort(sq), t, side="right") / trials  # P(sq <= t)
+    return float(np.max(np.minimum(right_p, right_q)))
+
+
+@pytest.mark.parametrize("pop, family", [("lognormal s=0.3", "gumbel"), ("weibull c=3", "gev")])
+def test_requirement_pairs_inseparable_even_with_known_parameters(pop, family):
+    # Two populations the requirement names, closer than n = 500 can tell apart: no rule,
+    # whatever it knows, is right > 90 % on both. Closest law (min KL) by scipy's ML fit to
+    # 10^5 draws. Measured: lognormal 0.3 vs Gumbel 0.72; Weibull c=3 vs GEV xi=-0.21 0.82.
+    rng = np.random.default_rng(5)
+    p_law = POPULATIONS[pop][1]
+    ref = {"gumbel": stats.gumbel_r, "gev": stats.genextreme}[family]
+    q_law = ref(*ref.fit(p_law.rvs(size=100_000, random_state=rng)))
+    if family == "gev":  # the closest GEV is itself a required population (|xi| >= 0.2)
+        assert abs(q_law.args[0]) >= 0.2
+    assert _minimax_rate(p_law, q_law, rng) < 0.88
+
+
+def test_minimax_rate_separates_distinct_laws():
+    # Analytic check: N(0, 1) against N(delta, 1) on N draws, best rate Phi(sqrt(N) delta / 2)
+    # (0.868 for delta = 0.1); and distinct families are told apart always.
+    rng = np.random.default_rng(6)
+    exact = stats.norm.cdf(np.sqrt(N) * 0.1 / 2)
+    assert _minimax_rate(stats.norm(0, 1), stats.norm(0.1, 1), rng) == pytest.approx(exact, abs=0.015)
+    assert _minimax_rate(stats.lognorm(0.8, scale=5), stats.weibull_min(1.5, 0, 5), rng) > 0.99
+
+
 def test_choose_fit_rules():
     fits = F.fit_all(stats.norm(100, 10).rvs(size=(500, 50), random_state=np.random.default_rng(9)))
     a, _ = F.choose_fit(fits, rule="aic")
