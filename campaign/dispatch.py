@@ -32,17 +32,16 @@ count (one).
 
 from __future__ import annotations
 
-import ctypes
-import glob
 import os
 import sys
 import time
 import uuid
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Protocol
 
 import pandas as pd
+
+from mcloads.models.blas import blas_thread_counts, blas_threads  # noqa: F401  (re-exported)
 
 _BLAS_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
               "BLIS_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
@@ -90,73 +89,6 @@ def batch_cases(case_ids: Iterable[int], batch_size: int,
     ids = sorted(int(c) for c in case_ids)
     return [(first + k, ids[s:s + batch_size])
             for k, s in enumerate(range(0, len(ids), batch_size))]
-
-
-# OpenBLAS thread control without threadpoolctl (not a dependency): the set/get functions
-# of every OpenBLAS build loaded in this process (numpy's and scipy's wheels bundle their
-# own, with prefixed symbol names).
-_OPENBLAS_SYMBOLS = (  # (set, get)
-    ("scipy_openblas_set_num_threads64_", "scipy_openblas_get_num_threads64_"),
-    ("scipy_openblas_set_num_threads", "scipy_openblas_get_num_threads"),
-    ("openblas_set_num_threads64_", "openblas_get_num_threads64_"),
-    ("openblas_set_num_threads", "openblas_get_num_threads"),
-)
-
-
-def _loaded_openblas() -> list[tuple[str, object, object]]:
-    """``(path, set_fn, get_fn)`` of each OpenBLAS shared library loaded in this process."""
-    paths: list[str] = []
-    try:
-        with open("/proc/self/maps") as fh:
-            for line in fh:
-                parts = line.split()
-                if len(parts) >= 6 and "openblas" in os.path.basename(parts[-1]).lower():
-                    if parts[-1] not in paths:
-                        paths.append(parts[-1])
-    except OSError:  # not Linux: look where the wheels put them
-        import numpy
-
-        for mod in (numpy,):
-            base = os.path.dirname(os.path.dirname(mod.__file__))
-            paths += glob.glob(os.path.join(base, "*.libs", "*openblas*"))
-            paths += glob.glob(os.path.join(base, "*", ".dylibs", "*openblas*"))
-    out = []
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for set_name, get_name in _OPENBLAS_SYMBOLS:
-            set_fn, get_fn = getattr(lib, set_name, None), getattr(lib, get_name, None)
-            if set_fn is not None and get_fn is not None:
-                set_fn.argtypes, set_fn.restype = [ctypes.c_int], None
-                get_fn.argtypes, get_fn.restype = [], ctypes.c_int
-                out.append((path, set_fn, get_fn))
-                break
-    return out
-
-
-def blas_thread_counts() -> dict[str, int]:
-    """Threads of each loaded OpenBLAS library (path -> count); empty when none is found."""
-    return {path: int(get()) for path, _, get in _loaded_openblas()}
-
-
-@contextmanager
-def blas_threads(n: int = 1):
-    """Run the block with ``n`` threads in every loaded OpenBLAS, then restore the counts.
-
-    Other BLAS libraries (MKL, Accelerate) are left alone: set ``OMP_NUM_THREADS=1`` /
-    ``MKL_NUM_THREADS=1`` before starting Python there.
-    """
-    libs = _loaded_openblas()
-    saved = [(set_fn, int(get_fn())) for _, set_fn, get_fn in libs]
-    for set_fn, _ in saved:
-        set_fn(int(n))
-    try:
-        yield len(libs)
-    finally:
-        for set_fn, count in saved:
-            set_fn(count)
 
 
 def single_thread_blas_env() -> dict:

@@ -158,11 +158,9 @@ def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: i
     if build_context is None:
         from .pipeline import build_context
     # The models (eigen solutions, static flexibility) are built once here and shipped to
-    # every worker. LAPACK's results depend in the last bits on its thread count, so build
-    # them with one BLAS thread, as the workers run: a resumed run in another process (with
-    # another OPENBLAS_NUM_THREADS) then builds bitwise the same models. The library caches
-    # its models (and load_config already built them, with the process's thread count):
-    # drop that cache first.
+    # every worker. LAPACK's results depend in the last bits on its thread count, so they
+    # are built with one BLAS thread, as the workers run: a resumed run in another process
+    # (with another OPENBLAS_NUM_THREADS) then builds bitwise the same models.
     context = build_campaign_context(cfg, build_context)
 
     with _store_errors(out_dir):
@@ -207,28 +205,16 @@ def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: i
 
 
 def build_campaign_context(cfg: CampaignConfig, build_context=None):
-    """The campaign's batch context, built with one BLAS thread from fresh models.
+    """The campaign's batch context, built with one BLAS thread.
 
     Every process that builds a context (a run, a resumed run, ``mcloads rerun``) gets the
-    same bits this way, whatever its ``OPENBLAS_NUM_THREADS``.
+    same bits this way, whatever its ``OPENBLAS_NUM_THREADS`` (the library's cached models
+    are built with one thread too: ``mcloads.models.blas``).
     """
     if build_context is None:
         from .pipeline import build_context
     with blas_threads(1):
-        _clear_model_cache(cfg)
         return build_context(cfg)
-
-
-def _clear_model_cache(cfg: CampaignConfig) -> None:
-    """Forget the library's cached all-mode models of ``cfg``'s vehicle (rebuilt on use)."""
-    try:
-        from mcloads.models import library
-
-        build = getattr(library._module(cfg.model.vehicle), "build", None)
-    except Exception:  # not a library vehicle: nothing cached
-        return
-    if hasattr(build, "cache_clear"):
-        build.cache_clear()
 
 
 @contextmanager

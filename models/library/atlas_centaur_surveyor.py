@@ -29,6 +29,7 @@ from importlib import resources
 import numpy as np
 import pandas as pd
 
+from ..blas import blas_threads
 from ..errors import InputError
 from ..fem import AxialBar, Beam, Node, Spring, Structure
 from ..modal_model import ModalModel
@@ -282,7 +283,16 @@ def _groups(axis: str) -> dict:
 
 @lru_cache(maxsize=None)
 def build(axis: str, condition: str) -> ModalModel:
-    """All-mode model (damping 0.01) for ``axis`` and ``condition``; cached."""
+    """All-mode model (damping 0.01) for ``axis`` and ``condition``; cached.
+
+    Built with one BLAS thread, so the cached modes are bitwise the same in every process
+    whatever its ``OPENBLAS_NUM_THREADS`` (a campaign's client, its workers, a resumed run).
+    """
+    with blas_threads(1):
+        return _build(axis, condition)
+
+
+def _build(axis: str, condition: str) -> ModalModel:
     if axis == "lateral":
         structure = lateral_structure(condition)
         notes = ("S66 Tables 4.3/4.4 lateral model; pad mode 1 (launcher rocking) is ~0.41 Hz "

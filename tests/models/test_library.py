@@ -161,3 +161,33 @@ def test_load_vehicle_options_and_bad_choices():
         load_vehicle(VEHICLE, condition="orbit")
     with pytest.raises(InputError, match="damping"):
         load_vehicle(VEHICLE, n_modes=3, damping=[0.01, 0.02])
+
+
+def test_library_modes_do_not_depend_on_blas_threads():
+    # The cached models are built with one BLAS thread whatever the environment says, so a
+    # campaign's client, its workers and a resumed run in a new process share their bits.
+    import hashlib
+    import os
+    import subprocess
+    import sys
+
+    # every float array of every model (flex_f, a product, is the one that differs with
+    # two threads when the build does not pin them)
+    code = ("import dataclasses, hashlib, numpy as np\n"
+            "from mcloads.models.library import load_vehicle\n"
+            "h = hashlib.sha256()\n"
+            "for c in ('pad', 'free', 'flight'):\n"
+            "    m = load_vehicle('atlas-centaur-surveyor', condition=c)\n"
+            "    for f in dataclasses.fields(m):\n"
+            "        v = getattr(m, f.name)\n"
+            "        if isinstance(v, np.ndarray) and v.dtype.kind == 'f':\n"
+            "            h.update(np.ascontiguousarray(v).tobytes())\n"
+            "print(h.hexdigest())")
+    digests = set()
+    for threads in ("1", "2"):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads)
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, check=True)
+        digests.add(out.stdout.strip())
+    assert len(digests) == 1
+    assert hashlib.sha256(b"").hexdigest() not in digests
