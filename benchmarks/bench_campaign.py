@@ -25,6 +25,7 @@ Measurements (one JSON line each, all in this process so a busier machine moves 
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import os
 import tempfile
@@ -36,17 +37,6 @@ import numpy as np
 
 def emit(**kw):
     print(json.dumps(kw, sort_keys=True), flush=True)
-
-
-class _Quiet:
-    def write(self, s):
-        return len(s)
-
-    def flush(self):
-        pass
-
-    def isatty(self):
-        return False
 
 
 def run(cfg, out, workers, rss_probe=False):
@@ -76,7 +66,7 @@ def run(cfg, out, workers, rss_probe=False):
     t0 = time.perf_counter()
     real, runner.Dispatcher = runner.Dispatcher, TimedDispatcher
     try:
-        s = run_campaign(cfg, out, workers=workers, progress_stream=_Quiet(), after_write=hook)
+        s = run_campaign(cfg, out, workers=workers, progress_stream=io.StringIO(), after_write=hook)
     finally:
         runner.Dispatcher = real
     wall = time.perf_counter() - t0

@@ -8,6 +8,7 @@ or batch sizes are the same campaign (resume and extension).
 
 from __future__ import annotations
 
+import io
 import shutil
 from pathlib import Path
 
@@ -43,7 +44,7 @@ def reference_dir(small_config_path, tmp_path_factory) -> Path:
 
     out = tmp_path_factory.mktemp("reference") / "run"
     summary = run_campaign(load_config(small_config_path), out, workers=0,
-                           progress_stream=_Null())
+                           progress_stream=io.StringIO())
     assert summary.done == SMALL_CASES and summary.failed == 0
     return out
 
@@ -83,17 +84,6 @@ def same_results():
     return assert_same_results
 
 
-class _Null:
-    def write(self, s):
-        return len(s)
-
-    def flush(self):
-        pass
-
-    def isatty(self):
-        return False
-
-
 @pytest.fixture
 def null_stream():
-    return _Null()
+    return io.StringIO()
