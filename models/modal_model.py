@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 import scipy.linalg as sla
 
+from .blas import blas_threads
 from .errors import InputError
 
 QUANTITIES = ("shear", "moment", "axial", "spring_force", "spring_moment", "acceleration", "displacement")
@@ -278,22 +279,25 @@ class ModalModel:
         For a fixed model with a stiffness matrix it is computed as ``(K^-1 ltm_d')'`` with
         :func:`spd_solve` (the same matrix, fewer round-off digits lost).
         """
-        if self.stiffness is not None and self.is_fixed and self.ltm_d.shape[0]:
-            return spd_solve(self.stiffness, self.ltm_d.T).T
-        return self.ltm_d @ self.flex_f
+        with blas_threads(1):  # the bits must not depend on the process's thread count
+            if self.stiffness is not None and self.is_fixed and self.ltm_d.shape[0]:
+                return spd_solve(self.stiffness, self.ltm_d.T).T
+            return self.ltm_d @ self.flex_f
 
     @cached_property
     def ltm_q(self) -> np.ndarray:
         """Modal-acceleration LTM (n_out, n_modes), T96 Eq 7; zero on rigid columns."""
         q = np.zeros((len(self.outputs), self.n_modes))
         e = self.elastic
-        q[:, e] = -(self.ltm_d @ self.phi[:, e]) / self.omega[e] ** 2
+        with blas_threads(1):
+            q[:, e] = -(self.ltm_d @ self.phi[:, e]) / self.omega[e] ** 2
         return q
 
     @cached_property
     def ltm_md(self) -> np.ndarray:
         """Mode-displacement LTM ``ltm_d @ phi`` (n_out, n_modes), T96 Eq 2."""
-        return self.ltm_d @ self.phi
+        with blas_threads(1):
+            return self.ltm_d @ self.phi
 
     def modal_force(self, dof_names, forces) -> np.ndarray:
         """Generalized forces ``phi[rows]' @ forces`` (S66 Eq 2.7, T96 Eq 1).

@@ -171,16 +171,19 @@ def test_library_modes_do_not_depend_on_blas_threads():
     import subprocess
     import sys
 
-    # every float array of every model (flex_f, a product, is the one that differs with
-    # two threads when the build does not pin them)
+    # every float array of every model and its lazy LTMs (flex_f and ltm_f, products,
+    # differ with two threads when they are not pinned)
     code = ("import dataclasses, hashlib, numpy as np\n"
             "from mcloads.models.library import load_vehicle\n"
             "h = hashlib.sha256()\n"
             "for c in ('pad', 'free', 'flight'):\n"
-            "    m = load_vehicle('atlas-centaur-surveyor', condition=c)\n"
-            "    for f in dataclasses.fields(m):\n"
-            "        v = getattr(m, f.name)\n"
-            "        if isinstance(v, np.ndarray) and v.dtype.kind == 'f':\n"
+            "    for n in (None, 15):\n"
+            "        m = load_vehicle('atlas-centaur-surveyor', condition=c, n_modes=n)\n"
+            "        for f in dataclasses.fields(m):\n"
+            "            v = getattr(m, f.name)\n"
+            "            if isinstance(v, np.ndarray) and v.dtype.kind == 'f':\n"
+            "                h.update(np.ascontiguousarray(v).tobytes())\n"
+            "        for v in (m.ltm_f, m.ltm_md, m.ltm_q):  # lazy LTM products\n"
             "            h.update(np.ascontiguousarray(v).tobytes())\n"
             "print(h.hexdigest())")
     digests = set()
