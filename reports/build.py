@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +42,132 @@ def _design_text(design: str) -> str:
             "normal": "normal tolerance bound", "lognormal": "lognormal tolerance bound",
             "order-statistic": "order-statistic bound",
             "fit": "chosen fit's P-quantile (no confidence)"}.get(design, str(design))
+
+
+METHOD_TEXT = {
+    # design_method_* value -> short text for tables (any other string is shown as is)
+    "normal": "normal tolerance",
+    "lognormal": "lognormal tolerance",
+    "order-statistic": "order statistic",
+    "gumbel-tolerance": "Gumbel tolerance",
+    "gev-bootstrap": "GEV bootstrap",
+    "weibull-bootstrap": "Weibull bootstrap",
+    "fit": "fit P-quantile (no confidence)",
+}
+
+
+def method_text(m) -> str:
+    """The design-bound method (statistics.parquet ``design_method_*``) for the reader."""
+    if m is None or (isinstance(m, float) and not np.isfinite(m)):
+        return "—"
+    m = str(m).strip()
+    if not m or m.lower() in ("nan", "none"):
+        return "—"
+    return METHOD_TEXT.get(m, m)
+
+
+def _method_of(row, side: str) -> str:
+    """Method of the design bound on ``side``; '—' without a bound."""
+    if not np.isfinite(_f(row.get(f"design_{side}"))):
+        return "—"
+    m = method_text(row.get(f"design_method_{side}"))
+    return m if m != "—" else "not recorded"
+
+
+def _f(x) -> float:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+_EXP_NUM = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?[eE][-+]?\d+(?![\w.])")
+_LONG_NUM = re.compile(r"(?<![\w.=/])[-+]?\d{4,}(?:\.\d+)?(?![\w.])|"
+                       r"(?<![\w.=/])[-+]?\d+\.\d{5,}(?![\w.])")
+
+
+def fmt_warning(text) -> str:
+    """A statistics warning in the report's number format (``4.309e+04`` -> ``43,090``)
+    and words for internal names (``os_bound is NaN`` -> order-statistic bound not
+    available). Probabilities like ``P = 0.99865`` keep their digits."""
+    t = str(text or "")
+    t = re.sub(r"os_bound is NaN", "order-statistic bound not available", t)
+    t = re.sub(r"\bos_bound\b", "order-statistic bound", t)
+    t = _EXP_NUM.sub(lambda m: num(float(m.group(0))), t)
+
+    def _long(m):
+        before = t[max(0, m.start() - 4):m.start()]
+        if re.search(r"P\s*=?\s*$|C\s*$|P$", before):
+            return m.group(0)
+        return num(float(m.group(0)))
+    return _LONG_NUM.sub(_long, t)
+
+
+_WARN_KINDS = [
+    (re.compile(r"cases lie past the design bound"),
+     "cases past the design bound (the bound's model underestimates the tail)"),
+    (re.compile(r"(\w+) ML did not converge"), "{0} fit: ML did not converge"),
+    (re.compile(r"(\w+) shape at its bound"), "{0} fit: shape parameter at its bound"),
+]
+
+
+def warning_kind(part: str) -> str:
+    """The kind of one item warning ('max: 9 of 200 cases lie past ...' -> a label)."""
+    body = re.sub(r"^(max|min):\s*", "", str(part).strip())
+    for rx, label in _WARN_KINDS:
+        m = rx.search(body)
+        if m:
+            return label.format(*m.groups())
+    return re.sub(r"[-+]?\d[\d,.]*(?:e[-+]?\d+)?", "#", body)
+
+
+def short_warning(part: str) -> str:
+    """One item warning in a few words for a table cell; numbers kept whole."""
+    body = re.sub(r"^(max|min):\s*", "", str(part).strip())
+    m = re.search(r"(\d+) of (\d+) cases lie past the design bound \(([^)]*)\) ([-+\d.,e]+), "
+                  r"more than the (\d+) chance allows", body)
+    if m:
+        k, n, meth, b, allow = m.groups()
+        return (f"{k} of {n} cases past the {meth} bound {fmt_warning(b).rstrip(',')} "
+                f"(chance allows {allow})")
+    m = re.search(r"(\w+) ML did not converge", body)
+    if m:
+        return f"{m.group(1)} fit not converged"
+    m = re.search(r"(\w+) shape at its bound (\w+ = [-+\d.e]+)", body)
+    if m:
+        return f"{m.group(1)} shape at bound {m.group(2)}"
+    return fmt_warning(body)
+
+
+def item_warnings(row, side: str | None = None) -> list[str]:
+    """The ``;``-separated item warnings of a statistics row (of one side, if given)."""
+    parts = [w.strip() for w in str(row.get("warnings") or "").split("; ") if w.strip()]
+    if side is not None:
+        parts = [w for w in parts if w.startswith(side + ":")]
+    return parts
+
+
+def _flags(row, side: str, illus: dict) -> str:
+    """'illustrative model; 2 warnings' for a table row ('' when none)."""
+    out = []
+    if illus and str(row.get("axis") or "") in illus:
+        out.append("ILLUSTRATIVE model")
+    n = len(item_warnings(row, side))
+    if n:
+        out.append(f"{n} warning{'s' if n > 1 else ''}")
+    return "; ".join(out)
+
+
+def _illus_note(data: CampaignData, items: pd.DataFrame) -> str:
+    """A caption sentence when some of ``items`` come from an ILLUSTRATIVE model."""
+    illus = data.illustrative_axes()
+    if not illus or "axis" not in items.columns or not len(items):
+        return ""
+    axes = sorted(set(items["axis"].dropna().astype(str)) & set(illus))
+    if not axes:
+        return ""
+    return (f" Items of the {' and '.join(axes)} axis come from an ILLUSTRATIVE model "
+            "(not from the report, not validated; see Section 1).")
 
 
 def _top(summary: pd.DataFrame, q: str, n: int) -> pd.DataFrame:
@@ -120,7 +247,11 @@ def _provenance(doc, data: CampaignData, summary):
         ("Other versions", ", ".join(f"{k} {v}" for k, v in versions.items()
                                      if k != "mcloads") or "—"),
     ]
-    doc.table(sec, "Campaign record (campaign.toml [mcloads] and [campaign]).",
+    rows += _run_settings(data)
+    rows += [("Design-bound methods used", _methods_used(summary))]
+    doc.table(sec, "Campaign record (campaign.toml [mcloads], [campaign], [time], "
+                   "[outputs], [model], [inputs], [release]; model/ tables; "
+                   "statistics.parquet).",
               ["Field", "Value"], rows, ["l", "l"], widths=[1.45, 3])
     if data.failures is not None and len(data.failures):
         f = data.failures.head(10)
@@ -128,11 +259,199 @@ def _provenance(doc, data: CampaignData, summary):
                        "failures.parquet).", ["Case", "Error"],
                   [(integer(r.case_id), str(r.error)) for r in f.itertuples()], ["r", "l"],
                   widths=[1, 8])
-    warns = list(st.get("warnings", []) or [])
-    if warns:
-        sec.blocks.append(Para("Statistics warnings: " + "; ".join(warns), "warn"))
+    _warnings_box(doc, sec, data, summary)
+    _unvalidated(doc, sec, data, summary)
     for n in data.notes:
         sec.blocks.append(Para(n, "note"))
+
+
+def _get(cfg: dict, dotted: str, default=None):
+    cur = cfg
+    for k in dotted.split("."):
+        if not isinstance(cur, dict) or k not in cur:
+            return default
+        cur = cur[k]
+    return cur
+
+
+RECOVERY_TEXT = {"acceleration": "mode acceleration", "displacement": "mode displacement",
+                 "mode-acceleration": "mode acceleration",
+                 "mode-displacement": "mode displacement"}
+
+
+def _gm_normalisation(m) -> str:
+    """How the model's shapes (and so generalised masses) are normalised, from the data."""
+    sh, modes = m.shapes, m.modes
+    if sh is None or not len(sh) or "generalized_mass" not in modes.columns:
+        return "not determinable (no shapes)"
+    t = sh
+    if "dof" in sh.columns:
+        tr = sh["dof"].astype(str).isin(("y", "x", "1", "2", "3")) | sh["dof"].astype(
+            str).str.endswith((":y", ":x"))
+        t = sh[tr] if tr.any() else sh
+    peak = t.assign(a=t["value"].abs()).groupby("mode")["a"].max()
+    gm = modes.set_index("mode")["generalized_mass"].astype(float)
+    common = peak.index.intersection(gm.index)
+    if not len(common):
+        return "not determinable"
+    pk = peak.loc[common].to_numpy(float)
+    g = gm.loc[common].to_numpy(float)
+    if np.allclose(g * pk ** 2, 1.0, rtol=1e-3) and not np.allclose(pk, 1.0, rtol=1e-3):
+        return ("table: generalized mass of each shape scaled to max |translation| = 1; "
+                "stored shapes (model/*-shapes) mass-normalised (unit generalized mass)")
+    if np.allclose(pk, 1.0, rtol=1e-3):
+        return "shapes scaled to max |translation| = 1 (generalized mass of that shape)"
+    if np.allclose(g, 1.0, rtol=1e-3):
+        return "unit generalized mass (mass-normalised shapes)"
+    return "as stored (shapes neither unit-peak nor mass-normalised)"
+
+
+def _run_settings(data: CampaignData) -> list[tuple[str, str]]:
+    """Provenance rows of the run settings read from DIR's campaign.toml and model/."""
+    cfg = data.config
+    rows = []
+
+    def add(label, val):
+        rows.append((label, "—" if val is None or val == "" else str(val)))
+    add("Time step dt", _get(cfg, "time.dt"))
+    add("Duration", _get(cfg, "time.duration"))
+    samp = _get(cfg, "campaign.sampling")
+    add("Sampling design", f"{samp} (case i's draws depend only on the seed and i)"
+        if samp == "random" else samp)
+    rec = _get(cfg, "outputs.recovery")
+    add("Load recovery", f"{RECOVERY_TEXT.get(str(rec), rec)} ({rec})" if rec else None)
+    grav = _get(cfg, "inputs.gravity")
+    add("Gravity", "not set in campaign.toml" if grav is None else ("on (m g on every mass, static deflection at "
+                                              "t = 0)" if grav else "off"))
+    if data.event == "liftoff" or _get(cfg, "release.method"):
+        add("Release method", _get(cfg, "release.method"))
+    dmp = _get(cfg, "model.damping")
+    if dmp is not None:
+        add("Modal damping (config)", dmp)
+    want = {ax: _get(cfg, f"model.{ax}_modes") for ax in ("lateral", "longitudinal")}
+    kept = []
+    for m in data.models:
+        n_el = int((~m.modes.get("rigid", pd.Series(False, index=m.modes.index))
+                    .astype(bool)).sum())
+        req = want.get(m.axis)
+        kept.append(f"{m.axis} {m.condition}: {len(m.modes)} modes ({n_el} elastic)"
+                    + (f", {req} requested" if req is not None else ""))
+    add("Modes retained per model", "; ".join(kept) if kept else
+        ", ".join(f"{k} {v}" for k, v in want.items() if v is not None) or None)
+    norms = dict.fromkeys(f"{m.axis} {m.condition}: {_gm_normalisation(m)}"
+                          for m in data.models)
+    gm = {_gm_normalisation(m) for m in data.models}
+    add("Generalized-mass normalisation", (next(iter(gm)) if len(gm) == 1
+                                           else "; ".join(norms)) if data.models else None)
+    return rows
+
+
+def _methods_used(summary: pd.DataFrame) -> str:
+    cnt: dict[str, int] = {}
+    for side in ("max", "min"):
+        d = summary[np.isfinite(pd.to_numeric(summary[f"design_{side}"], errors="coerce"))]
+        for m in d[f"design_method_{side}"].fillna("").astype(str):
+            k = method_text(m) if m else "not recorded"
+            cnt[k] = cnt.get(k, 0) + 1
+    if not cnt:
+        return "— (no design bounds)"
+    return ", ".join(f"{k}: {integer(v)} item sides" for k, v in
+                     sorted(cnt.items(), key=lambda kv: -kv[1]))
+
+
+def _warnings_box(doc, sec, data: CampaignData, summary: pd.DataFrame):
+    """General statistics warnings, the item-warning counts by kind, the governing items
+    that carry warnings."""
+    st = data.statistics_meta
+    warns = [fmt_warning(w) for w in (st.get("warnings", []) or [])]
+    kinds: dict[str, set] = {}
+    for r in summary.itertuples():
+        for w in item_warnings({"warnings": r.warnings}):
+            kinds.setdefault(warning_kind(w), set()).add(r.item)
+    if kinds:
+        warns.append(
+            f"Item warnings ({integer(sum(len(v) for v in kinds.values()))} item-kind "
+            f"pairs over {integer(len(set().union(*kinds.values())))} of "
+            f"{integer(len(summary))} items; the full text is in statistics.parquet "
+            "column warnings): " + "; ".join(
+                f"{k}: {integer(len(v))} items" for k, v in
+                sorted(kinds.items(), key=lambda kv: -len(kv[1]))))
+    for w in warns:
+        sec.blocks.append(Para("Statistics warning: " + w, "warn"))
+    past = [k for k in kinds if k.startswith("cases past the design bound")]
+    if past:
+        hit = summary[summary["item"].isin(kinds[past[0]])]
+        hit = hit.sort_values("magnitude", ascending=False, kind="mergesort")
+        parts = []
+        for q in ordered_quantities(hit["quantity"]):
+            h = hit[hit["quantity"] == q]
+            parts.append(f"{quantity_label(q)} {integer(len(h))} (largest: "
+                         + ", ".join(h["item"].head(3).astype(str)) + ")")
+        sec.blocks.append(Para(
+            f"{integer(len(hit))} items have more cases past their design bound than P "
+            "allows (the bound's model underestimates that tail; consider the OS bound "
+            "with more cases, or another bound method): " + "; ".join(parts) + ".",
+            "warn"))
+    gov = _governing(summary, GOVERNING_PER_Q)
+    rows = []
+    for r in gov.itertuples():
+        row = gov.loc[r.Index]
+        ws = item_warnings(row, r.side)
+        if ws:
+            rows.append((quantity_label(r.quantity), r.item, r.side,
+                         "; ".join(fmt_warning(w) for w in ws)))
+    if rows:
+        doc.table(sec, "Governing items (Section 4) whose governing side carries a "
+                       "statistics warning.", ["Quantity", "Item", "Side", "Warnings"],
+                  rows, ["l", "l", "l", "l"], widths=[1.1, 1.7, 0.45, 6])
+
+
+def _unvalidated(doc, sec, data: CampaignData, summary: pd.DataFrame):
+    """Inputs that are not validated data, as the campaign directory labels them."""
+    cfg = data.config
+    found = []
+    curves = []
+    for name, e in (cfg.get("engines", {}) or {}).items():
+        b = e.get("buildup", {}) if isinstance(e, dict) else {}
+        if isinstance(b, dict) and b.get("model") == "curve" \
+                and str(b.get("library", "default")) == "default":
+            curves.append(str(name))
+    if curves:
+        found.append("Thrust buildup curves of " + ", ".join(curves) + ": the shipped "
+                     "default library, SYNTHETIC curves (inputs/data/thrust_curves, "
+                     "'NOT engine test data').")
+    snd = None
+    if data.manifest is not None:
+        for c in data.manifest.columns:
+            if c.endswith("sounding") and data.manifest[c].dtype == object:
+                v = data.manifest[c].astype(str)
+                if v.str.startswith("syn_").any():
+                    snd = int(v.str.startswith("syn_").sum())
+    db = _get(cfg, "winds.database")
+    if db == "default" or snd:
+        found.append("Wind soundings: the shipped default database of SYNTHETIC "
+                     "soundings (not measurements)"
+                     + (f"; {integer(snd)} cases drew a syn_* sounding." if snd else "."))
+    illus = data.illustrative_axes()
+    for axis, note in illus.items():
+        it = summary[summary.get("axis", pd.Series("", index=summary.index)) == axis] \
+            if "axis" in summary.columns else summary.head(0)
+        qs = ", ".join(quantity_label(q) for q in ordered_quantities(it["quantity"])) \
+            if len(it) else ""
+        found.append(f"ILLUSTRATIVE {axis} model (model/ notes: {note})"
+                     + (f" — its {integer(len(it))} items ({qs}) are marked "
+                        "'illustrative model' where they appear." if len(it) else "."))
+    labels = data.campaign_toml_labels()
+    if labels:
+        found.append("Labelled in campaign.toml: " + "; ".join(
+            f"{k}: {c}" for k, c in labels))
+    else:
+        found.append("campaign.toml in DIR carries no ASSUMPTION labels (comments are not "
+                     "kept when the campaign writes it): parameters the example "
+                     "configurations mark as ASSUMPTION cannot be listed here; see the "
+                     "source configuration "
+                     f"({data.record.get('source', 'unknown')}).")
+    sec.blocks.append(Para("Unvalidated inputs: " + " | ".join(found), "warn"))
 
 
 def _model(doc, data: CampaignData, html, pdf):
@@ -179,14 +498,9 @@ def _model(doc, data: CampaignData, html, pdf):
 
 
 def _choice_counts(cnt: pd.Series) -> str:
-    """'booster_…: a 6, b 2, c 3' (common prefix of the choice names factored out)."""
-    names = [str(k) for k in cnt.index]
-    pre = os.path.commonprefix(names) if len(names) > 1 else ""
-    if len(pre) < 3 or any(n == pre for n in names):
-        pre = ""
-    body = ", ".join(f"{n[len(pre):]} {integer(v)}" if pre else f"{n}: {integer(v)}"
-                     for n, v in zip(names, cnt.to_numpy()))
-    return f"{pre}…: {body}" if pre else body
+    """'booster_a 6, booster_b 2, booster_c 3': every choice by its full name and count."""
+    return ", ".join(f"{n} {integer(v)}" for n, v in zip((str(k) for k in cnt.index),
+                                                          cnt.to_numpy()))
 
 
 def _inputs(doc, data: CampaignData, html, pdf):
@@ -214,9 +528,11 @@ def _inputs(doc, data: CampaignData, html, pdf):
               ["Parameter", "Unit", "Mean (choice: counts)", "Std", "Min", "Max"], rows,
               ["l", "l", "r", "r", "r", "r"], widths=[3.4, 0.6, 2.2, 1, 1, 1])
     dec = data.manifest_declared
+    pre = ("; the common 'engines.' prefix dropped from the titles"
+           if any(str(c).startswith("engines.") for c in cols) else "")
     if dec:
-        cap = ("Histograms of the sampled parameters (case counts; the common 'engines.' "
-               "prefix dropped from the titles) over their declared distribution. "
+        cap = (f"Histograms of the sampled parameters (case counts{pre}) over their "
+               "declared distribution. "
                "Red line: declared — the declared pdf scaled to counts (n × bin width × "
                "pdf); choice parameters as bar charts of counts, black diamonds: declared "
                "— expected counts n × p. Axis unit in brackets; times below 1 s in ms.")
@@ -224,9 +540,9 @@ def _inputs(doc, data: CampaignData, html, pdf):
         sec.blocks.append(Para("manifest.parquet has no declared distributions "
                                "(mcloads.declared): histograms shown without them.",
                                "note"))
-        cap = ("Histograms of the sampled parameters (case counts; the common 'engines.' "
-               "prefix dropped from the titles); choice parameters as bar charts of "
-               "counts. Axis unit in brackets; times below 1 s in ms.")
+        cap = (f"Histograms of the sampled parameters (case counts{pre}); choice "
+               "parameters as bar charts of counts. Axis unit in brackets; times below 1 s "
+               "in ms.")
     _fig(doc, sec, F.input_histograms(m, data.manifest_units, dec), cap, html, pdf)
     sec = doc.subsection("inputs-correlation", "Input correlation")
     corr = F.spearman(m)
@@ -249,12 +565,12 @@ def _events_table(doc, sec, data: CampaignData):
     rows = []
     for name, v in g:
         if name == "recontacts":
-            rows.append((name, "count", num(v.mean()), num(v.min()), num(v.max()),
-                         integer((v > 0).sum())))
+            rows.append((name, "count", num(v.mean()), integer(v.min()),
+                         integer(v.max()), integer((v > 0).sum())))
         else:
             unit = "Hz" if str(name).endswith("_hz") else "s"
-            rows.append((name, unit, num(v.mean()), num(v.min()), num(v.max()),
-                         integer(v.notna().sum())))
+            rows.append((name, unit, num(v.mean(), plain=True), num(v.min(), plain=True),
+                         num(v.max(), plain=True), integer(v.notna().sum())))
     origin = {"liftoff": ", times from ignition", "flight-winds": ", times are flight times "
               "or lags"}.get(data.event, "")
     doc.table(sec, f"Events over all cases{origin} (recontacts: count per case; last "
@@ -278,22 +594,31 @@ def _governing_section(doc, data: CampaignData, summary, gov, html, pdf):
         sec.blocks.append(Para("Steady-state loads (ground winds): every extreme is the "
                                "steady-state response of its case (t_max = t_min = 0), so "
                                "no time of the extreme is listed."))
+    illus = data.illustrative_axes()
     rows = []
     for r in gov.itertuples():
         row = gov.loc[r.Index]
         case, t, ext = _case_of(row)
-        stored = "yes" if np.isfinite(case) and data.history_path(int(case)).exists() \
+        stored = "yes" if np.isfinite(case) and data.history_has(int(case), r.item) \
             else "no"
         cells = [quantity_label(r.quantity), r.item, num(r.station), r.side,
-                 num(row.get(f"design_{r.side}")), num(ext), integer(case)]
-        cells += ([] if steady else [num(t)]) + [r.unit or "-", stored]
+                 num(row.get(f"design_{r.side}")), _method_of(row, r.side), num(ext),
+                 integer(case)]
+        cells += ([] if steady else [num(t)]) + [r.unit or "-", stored,
+                                                 _flags(row, r.side, illus)]
         rows.append(tuple(cells))
-    cols = ["Quantity", "Item", "Station [in]", "Side", "Design bound", "Extreme",
-            "Worst case"] + ([] if steady else ["Time [s]"]) + ["Unit", "History"]
-    align = ["l", "l", "r", "l", "r", "r", "r"] + ([] if steady else ["r"]) + ["l", "l"]
-    widths = [1.3, 2.1, 0.9, 0.5, 1.2, 1.2, 0.95] + ([] if steady else [0.8]) + [0.75, 0.7]
-    doc.table(sec, "Governing items: design bound and worst case (values in the unit of "
-                   "the Unit column).", cols, rows, align, widths=widths)
+    cols = ["Quantity", "Item", "Station [in]", "Side", "Design bound", "Bound method",
+            "Extreme", "Worst case"] + ([] if steady else ["Time [s]"]) + \
+        ["Unit", "History", "Flags"]
+    align = ["l", "l", "r", "l", "r", "l", "r", "r"] + ([] if steady else ["r"]) + \
+        ["l", "l", "l"]
+    widths = [1.1, 1.9, 0.8, 0.45, 1.0, 1.1, 1.0, 0.8] + ([] if steady else [0.7]) + \
+        [0.6, 0.6, 1.3]
+    doc.table(sec, "Governing items: design bound (with the method behind it, from "
+                   "statistics.parquet design_method_*) and worst case (values in the unit "
+                   "of the Unit column; History: the case's stored history holds the item; "
+                   "Flags: items from an ILLUSTRATIVE model, statistics warnings on the "
+                   "governing side).", cols, rows, align, widths=widths)
     _events_table(doc, sec, data)
     sec = doc.subsection("governing-histories", "Time histories of governing cases")
     plotted = _governing(summary, PLOTTED_PER_Q)
@@ -303,11 +628,26 @@ def _governing_section(doc, data: CampaignData, summary, gov, html, pdf):
         if not np.isfinite(case):
             continue
         case = int(case)
+        cols = data.history_columns(case)
+        if cols is None:
+            sec.blocks.append(Para(
+                f"{quantity_label(r.quantity)} — {r.item}, case {case}: history not "
+                f"stored; run mcloads rerun DIR {case}", "note"))
+            continue
+        if r.item not in cols:
+            sec.blocks.append(Para(
+                f"{quantity_label(r.quantity)} — {r.item}, case {case}: the case's history "
+                f"file is stored but does not hold {r.item} (it holds "
+                f"{', '.join(c for c in cols if c != 't') or 'no load columns'}): no plot. "
+                f"To get it, run mcloads rerun DIR {case} (it writes the recovered items "
+                "of the campaign's [outputs] histories; list the item there if it is "
+                "missing).", "note"))
+            continue
         h = data.history(case, r.item)
         if h is None:
             sec.blocks.append(Para(
                 f"{quantity_label(r.quantity)} — {r.item}, case {case}: history not "
-                f"stored; run mcloads rerun DIR {case}", "note"))
+                f"readable; run mcloads rerun DIR {case}", "note"))
             continue
         df, units, events = h
         title = (f"{quantity_label(r.quantity)}: {r.item} (station {num(r.station)} in), "
@@ -330,7 +670,8 @@ def _governing_section(doc, data: CampaignData, summary, gov, html, pdf):
         _fig(doc, sec, F.history_figure(df, units, events, r.item, title, t_mark,
                                         xlabel=_time_label(data),
                                         level=ext if t_mark is None else None),
-             f"Case {case}, governing for {r.item} ({r.side} side): {what}.", html, pdf)
+             f"Case {case}, governing for {r.item} ({r.side} side): {what}."
+             + _illus_note(data, plotted.loc[[r.Index]]), html, pdf)
 
 
 def _total_of(summary: pd.DataFrame, row) -> pd.Series | None:
@@ -400,13 +741,15 @@ def _extrema_section(doc, data: CampaignData, summary, html, pdf):
         if steady:
             rows = [(r.item, num(r.station), num(r.max), integer(r.max_case), num(r.min),
                      integer(r.min_case)) for r in top.itertuples()]
-            doc.table(sec, f"{quantity_label(q)}: extremes over all cases (steady-state).",
+            doc.table(sec, f"{quantity_label(q)}: extremes over all cases (steady-state)."
+                      + _illus_note(data, top),
                       ["Item", "Station [in]", f"Max {u}", "Case", f"Min {u}", "Case"],
                       rows, ["l"] + ["r"] * 5, widths=[2.4, 1, 1.3, 0.7, 1.3, 0.7])
             continue
         rows = [(r.item, num(r.station), num(r.max), integer(r.max_case), num(r.t_max),
                  num(r.min), integer(r.min_case), num(r.t_min)) for r in top.itertuples()]
-        doc.table(sec, f"{quantity_label(q)}: extremes over all cases.",
+        doc.table(sec, f"{quantity_label(q)}: extremes over all cases."
+                  + _illus_note(data, top),
                   ["Item", "Station [in]", f"Max {u}", "Case", "t max [s]", f"Min {u}",
                    "Case", "t min [s]"], rows, ["l"] + ["r"] * 7,
                   widths=[2.4, 1, 1.3, 0.7, 0.8, 1.3, 0.7, 0.8])
@@ -433,7 +776,7 @@ def _extrema_section(doc, data: CampaignData, summary, html, pdf):
              f"{quantity_label(q)} envelope, {plane} plane: design bound, maximum over "
              "cases and mean of the per-case extremes along the main load path, max side "
              "above and min side below zero; grey x: branch items (max and min over "
-             "cases).", html, pdf)
+             "cases)." + _illus_note(data, sub), html, pdf)
         done += 1
     if not done:
         sec.blocks.append(Para("No shear, moment or axial items with stations.", "note"))
@@ -450,30 +793,51 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
     sec = doc.subsection("statistics-tables", "Per-item statistics")
     sec.blocks.append(Para(
         f"Design bound: P = {st.get('probability', '?')}, confidence "
-        f"{st.get('confidence', '?')}, {_design_text(st.get('design', '?'))}; fit: the "
-        f"family chosen by the '{st.get('rule', '?')}' rule among "
-        f"{', '.join(st.get('families', []) or [])}. OS bound: distribution-free "
-        "order-statistic bound ('—' when N is too small). Full table: statistics.parquet."))
+        f"{st.get('confidence', '?')}, design setting '{st.get('design', '?')}' "
+        f"({_design_text(st.get('design', '?'))}); the method actually used for each bound "
+        "is in the Bound method column (statistics.parquet design_method_max/min). Chosen "
+        f"fit: the family chosen by the '{st.get('rule', '?')}' rule among "
+        f"{', '.join(st.get('families', []) or [])}; it describes the sample and is not "
+        "the basis of the bound unless the Bound method says so. OS bound: "
+        "distribution-free order-statistic bound ('—' when N is too small). Magnitudes "
+        "(resultants) have no min-side bound. Warnings in short form: 'k of n cases "
+        "past the normal bound b (m expected)': more cases beyond the bound than P allows, "
+        "the bound's model underestimates that tail; 'fit not converged' / 'shape at "
+        "bound': that family's fit is unreliable (it is then not the chosen fit's "
+        "basis). Full text in statistics.parquet column warnings."))
+    illus = data.illustrative_axes()
     for q in ordered_quantities(summary["quantity"]):
         top = _top(summary, q, TOP_N)
         u = unit_label(top["unit"].iloc[0] if len(top) else "")
         rows = []
+        notes = []
         for r in top.itertuples():
             row = top.loc[r.Index]
+            mag = bool(row.get("is_magnitude", False))
             for side in ("max", "min"):
-                rows.append((r.item if side == "max" else "", side,
-                             integer(row.get("n")) if side == "max" else "",
+                first = side == "max"
+                name = r.item if first else ""
+                if first and illus and str(row.get("axis") or "") in illus:
+                    name += " (ILLUSTRATIVE model)"
+                if mag and side == "min":
+                    rows.append(("", "min", "", "—", "—", "—", "—", "n/a (magnitude)", "—",
+                                 ""))
+                    continue
+                ws = item_warnings(row, side)
+                rows.append((name, side, integer(row.get("n")) if first else "",
                              num(row.get(f"mean_{side}")), num(row.get(f"std_{side}")),
                              str(row.get(f"fit_{side}") or "—"),
-                             num(row.get(f"design_{side}")),
+                             num(row.get(f"design_{side}")), _method_of(row, side),
                              num(row.get(f"os_bound_{side}")),
-                             "; ".join(w for w in str(row.get("warnings") or "").split("; ")
-                                       if w.startswith(side + ":")) or ""))
-        doc.table(sec, f"{quantity_label(q)}: statistics of the per-case extremes.",
-                  ["Item", "Side", "n", f"Mean {u}", f"Std {u}", "Fit",
-                   f"Design bound {u}", f"OS bound {u}", "Warnings"], rows,
-                  ["l", "l", "r", "r", "r", "l", "r", "r", "l"],
-                  widths=[2.0, 0.45, 0.5, 1.1, 1.0, 1.0, 1.2, 1.0, 3.3])
+                             "; ".join(short_warning(w) for w in ws)))
+        doc.table(sec, f"{quantity_label(q)}: statistics of the per-case extremes."
+                  + _illus_note(data, top),
+                  ["Item", "Side", "n", f"Mean {u}", f"Std {u}", "Chosen fit",
+                   f"Design bound {u}", "Bound method", f"OS bound {u}", "Warnings"], rows,
+                  ["l", "l", "r", "r", "r", "l", "r", "l", "r", "l"],
+                  widths=[1.8, 0.4, 0.45, 0.95, 0.9, 0.8, 1.0, 1.0, 0.9, 3.0])
+        for n_ in notes:
+            sec.blocks.append(Para(n_, "note"))
 
     gov = _governing(summary, PLOTTED_PER_Q)
     sec = doc.subsection("statistics-distributions", "Distributions of governing items")
@@ -483,12 +847,18 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
         row = gov.loc[r.Index]
         vals = ext.loc[ext["item"] == r.item, r.side].to_numpy(float)
         c = None if conv is None else conv[(conv["item"] == r.item) & (conv["side"] == r.side)]
+        fit = str(row.get(f"fit_{r.side}") or "—")
         _fig(doc, sec, F.item_statistics(vals, row, r.side, r.unit, c),
-             f"{quantity_label(r.quantity)} {r.item}, {r.side} side (fit: "
-             f"{row.get(f'fit_{r.side}', '—')}; design bound {num(row.get(f'design_' + r.side))}"
-             f" {r.unit}): histogram with the normal pdf of the sample mean and std, normal "
-             "probability plot (straight line = normal), and convergence of mean, normal "
-             "bound and OS bound with the number of cases.", html, pdf)
+             f"{quantity_label(r.quantity)} {r.item}, {r.side} side (design bound "
+             f"{num(row.get(f'design_' + r.side))} {r.unit}, method: "
+             f"{_method_of(row, r.side)}; chosen fit: {fit}): histogram with the NORMAL pdf "
+             "of the sample mean and std"
+             + (" (statistics.parquet stores no fit parameters, so the chosen "
+                f"{fit} fit's pdf is not drawn; dotted: its P-quantile where in range)"
+                if fit not in ("normal", "—") else "")
+             + ", normal probability plot (straight line = normal), and convergence of "
+             "mean, normal bound and OS bound with the number of cases (band: bootstrap)."
+             + _illus_note(data, gov.loc[[r.Index]]), html, pdf)
 
     sec = doc.subsection("statistics-ellipses", "Load ellipses")
     el = data.ellipses
@@ -500,6 +870,7 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
         if len(el[["item_x", "item_y"]].drop_duplicates()) > MAX_ELLIPSES:
             sec.blocks.append(Para(f"First {MAX_ELLIPSES} pairs shown; all in "
                                    "ellipses.parquet.", "note"))
+        _ellipse_table(doc, sec, el, pairs)
         items = sorted(set(pairs["item_x"]) | set(pairs["item_y"]))
         ex = data.extrema_for(items)
         for p in pairs.itertuples():
@@ -514,8 +885,9 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
                 j = a.to_frame("x").join(b.to_frame("y"), how="inner")
                 _fig(doc, sec, F.ellipse(row, j["x"].to_numpy(), j["y"].to_numpy()),
                      f"{p.item_x} vs {p.item_y}, per-case {side}: cases, the "
-                     f"P = {num(row['probability'])} ellipse (mean, covariance, radius "
-                     f"{num(row['radius'])}) and its design points.", html, pdf)
+                     f"P = {row['probability']} ellipse (mean, covariance, radius "
+                     f"{num(row['radius'])}; a probability content of the fitted normal, "
+                     "no confidence level) and its design points (Table above).", html, pdf)
                 if row.get("warnings"):
                     sec.blocks.append(Para(str(row["warnings"]), "warn"))
 
@@ -528,12 +900,56 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
     for r in gov.itertuples():
         s = sens[(sens["item"] == r.item) & (sens["side"] == r.side)]
         s = s.reindex(s["spearman"].abs().sort_values(ascending=False).index).head(3)
-        cells = [f"{x.input} ({num(x.spearman)})" for x in s.itertuples()]
-        rows.append([r.item, r.side] + cells + [""] * (3 - len(cells)))
-    doc.table(sec, "Top three inputs by |Spearman rank correlation| [-] with the governing "
-                   "side of each governing item.",
-              ["Item", "Side", "Driver 1 (ρ)", "Driver 2 (ρ)", "Driver 3 (ρ)"], rows,
-              ["l"] * 5, widths=[2, 0.5, 3, 3, 3])
+        cells = []
+        for x in s.itertuples():
+            cells += [str(x.input), f"{x.spearman:+.3f}"]
+        rows.append([r.item, r.side] + cells + ["", ""] * (3 - len(cells) // 2))
+    doc.table(sec, "Top three inputs by |Spearman rank correlation| ρ [-] with the "
+                   "governing side of each governing item.",
+              ["Item", "Side", "Driver 1", "ρ1", "Driver 2", "ρ2", "Driver 3", "ρ3"], rows,
+              ["l", "l", "l", "r", "l", "r", "l", "r"],
+              widths=[1.6, 0.4, 2.2, 0.55, 2.2, 0.55, 2.2, 0.55])
+
+
+ELLIPSE_POINTS = [("xpos", "max x"), ("xneg", "min x"), ("ypos", "max y"), ("yneg", "min y"),
+                  ("maxres", "max resultant")]
+
+
+def _ellipse_table(doc, sec, el: pd.DataFrame, pairs: pd.DataFrame):
+    """The design points of the load ellipses (ellipses.parquet), one row per point."""
+    rows = []
+    probs = set()
+    for p in pairs.itertuples():
+        for side in ("max", "min"):
+            rr = el[(el["item_x"] == p.item_x) & (el["item_y"] == p.item_y)
+                    & (el["side"] == side)]
+            if not len(rr):
+                continue
+            row = rr.iloc[0]
+            probs.add(str(row.get("probability")))
+            ux, uy = row.get("unit_x") or "-", row.get("unit_y") or "-"
+            for k, label in ELLIPSE_POINTS:
+                x, y = row.get(f"{k}_x"), row.get(f"{k}_y")
+                if x is None or y is None:
+                    continue
+                res = float(np.hypot(float(x), float(y)))
+                rows.append((f"{p.item_x} / {p.item_y}", side, label, num(x), num(y),
+                             num(row.get("maxres") if k == "maxres" else res),
+                             f"{ux} / {uy}"))
+    if not rows:
+        return
+    pr = ", ".join(sorted(probs))
+    sec.blocks.append(Para(
+        f"Ellipses: P = {pr} probability content of the bivariate normal fitted to the "
+        "per-case extremes (mean and sample covariance; Mahalanobis radius "
+        "sqrt(-2 ln(1 - P))). No confidence level: the ellipse uses the "
+        "sample moments as if exact. Design points: the ellipse's extreme x and y and "
+        "the point of largest resultant."))
+    doc.table(sec, f"Design points of the P = {pr} load ellipses (ellipses.parquet "
+                   "xpos/xneg/ypos/yneg/maxres; no confidence level; values in the units "
+                   "of the Unit column, x / y).",
+              ["Pair (x / y)", "Side", "Point", "x", "y", "|(x, y)|", "Unit"], rows,
+              ["l", "l", "l", "r", "r", "r", "l"], widths=[2.6, 0.45, 1.0, 1.0, 1.0, 1.0, 1.1])
 
 
 # -- event-specific sections ------------------------------------------------------------------
@@ -662,15 +1078,18 @@ def _ground_winds_section(doc, data: CampaignData, summary):
         side = r["side"]
         rows.append((label, r["item"], r["unit"] or "-",
                      num(r.get(f"design_{side}")) if has_bounds else "—",
+                     _method_of(r, side) if has_bounds else "—",
                      num(r.get(side)), integer(r.get(f"{side}_case")),
                      num(r.get(f"mean_{side}")), meaning))
     if not rows:
         return
     doc.table(sec, f"Base moment {BASE_MOMENT}: design values per component (governing "
-                   "side; values in the unit of the Unit column).",
-              ["Component", "Item", "Unit", "Design bound", "Max over cases", "Case",
-               "Mean", "Meaning"], rows, ["l", "l", "l", "r", "r", "r", "r", "l"],
-              widths=[1.9, 1.9, 0.6, 1.0, 1.0, 0.5, 0.9, 3.0])
+                   "side; values in the unit of the Unit column; resultants are "
+                   "magnitudes, max side only).",
+              ["Component", "Item", "Unit", "Design bound", "Bound method",
+               "Max over cases", "Case", "Mean", "Meaning"], rows,
+              ["l", "l", "l", "r", "l", "r", "r", "r", "l"],
+              widths=[1.6, 1.7, 0.55, 0.9, 0.9, 0.9, 0.45, 0.8, 2.6])
 
 
 # -- entry point -----------------------------------------------------------------------------

@@ -116,6 +116,51 @@ class CampaignData:
     def units(self) -> str:
         return str(self.record.get("units", self.config.get("units", "")))
 
+    def illustrative_axes(self) -> dict[str, str]:
+        """``{axis: note}`` of the models whose notes call them illustrative."""
+        out: dict[str, str] = {}
+        for m in self.models:
+            note = str(m.meta.get("notes", "") or "")
+            if "illustrative" in note.lower():
+                out.setdefault(m.axis, note)
+        return out
+
+    def campaign_toml_labels(self, words=("ASSUMPTION", "SYNTHETIC", "ILLUSTRATIVE")
+                             ) -> list[tuple[str, str]]:
+        """``(key or table, comment)`` for comment lines of DIR/campaign.toml that carry a
+        label (ASSUMPTION, SYNTHETIC, ILLUSTRATIVE), attached to the next key line (or the
+        key on the same line). Empty when campaign.toml carries no such comments."""
+        p = self.root / "campaign.toml"
+        try:
+            lines = p.read_text(encoding="utf-8").splitlines()
+        except (OSError, UnicodeDecodeError):
+            return []
+        out, pending, table = [], [], ""
+
+        def hit(c):
+            return any(w in c.upper() for w in words)
+        for ln in lines:
+            st = ln.strip()
+            if not st:
+                continue
+            if st.startswith("#"):
+                if hit(st):
+                    pending.append(st.lstrip("#").strip())
+                continue
+            body, _, comment = st.partition("#")    # a '#' inside a string: label missed
+            body = body.strip()
+            if body.startswith("["):
+                table = body.strip("[]").strip()
+                where = table
+            else:
+                key = body.split("=", 1)[0].strip()
+                where = f"{table}.{key}" if table else key
+            if hit(comment):
+                pending.append(comment.strip())
+            out.extend((where, c) for c in pending)
+            pending = []
+        return out
+
     def campaign_date(self) -> str:
         p = self.root / "campaign.toml"
         if not p.exists():
@@ -172,9 +217,18 @@ class CampaignData:
                   "os_bound_max", "os_bound_min", "max_case", "min_case", "t_max", "t_min"):
             if c not in s.columns:
                 s[c] = np.nan
-        for c in ("quantity", "plane", "part", "unit", "fit_max", "fit_min", "warnings"):
+        for c in ("quantity", "plane", "part", "unit", "fit_max", "fit_min", "warnings",
+                  "design_method_max", "design_method_min"):
             if c not in s.columns:
                 s[c] = ""
+        # magnitudes (resultants) are >= 0: their min side has no design meaning
+        s["is_magnitude"] = is_magnitude(s)
+        mag = s["is_magnitude"].to_numpy(bool)
+        if mag.any():
+            for c in [c for c in s.columns if c == "design_min" or c == "q_min"
+                      or c.endswith(("_bound_min", "_quantile_min"))]:
+                s.loc[mag, c] = np.nan
+            s.loc[mag, "design_method_min"] = ""
         if "station" not in s.columns:
             s["station"] = np.nan
         if self.extrema_units:
@@ -186,10 +240,14 @@ class CampaignData:
         raw = np.fmax(s["max"].abs(), s["min"].abs())
         s["magnitude"] = np.where(np.isfinite(bound), bound, raw)
         s["side"] = np.where(
+            mag, "max", np.where(
             np.isfinite(bound),
             np.where(s["design_max"].abs().fillna(-1) >= s["design_min"].abs().fillna(-1),
                      "max", "min"),
-            np.where(s["max"].abs().fillna(-1) >= s["min"].abs().fillna(-1), "max", "min"))
+            np.where(s["max"].abs().fillna(-1) >= s["min"].abs().fillna(-1), "max", "min")))
+        s.loc[mag, "magnitude"] = np.where(np.isfinite(s.loc[mag, "design_max"]),
+                                           s.loc[mag, "design_max"].abs(),
+                                           s.loc[mag, "max"].abs())
         self._summary = s.reset_index(drop=True)
         return self._summary
 
@@ -239,6 +297,21 @@ class CampaignData:
         return df, (units if isinstance(units, dict) else {}), \
             (events if isinstance(events, dict) else {})
 
+    def history_columns(self, case_id: int) -> list[str] | None:
+        """Column names of the case's history file (schema only), None when absent."""
+        p = self.history_path(case_id)
+        if not p.exists():
+            return None
+        try:
+            return list(pq.read_schema(p).names)
+        except Exception:
+            return None
+
+    def history_has(self, case_id: int, item: str) -> bool:
+        """True when the case's history file exists AND holds the item's column."""
+        cols = self.history_columns(case_id)
+        return cols is not None and item in cols
+
     # -- the remaining small tables ----------------------------------------------------
     def sensitivity_for(self, items) -> pd.DataFrame | None:
         p = self.root / "sensitivity.parquet"
@@ -251,6 +324,26 @@ class CampaignData:
         if not p.exists():
             return None
         return pq.read_table(p, filters=[("item", "in", list(items))]).to_pandas()
+
+
+MAGNITUDE_PLANES = ("resultant", "magnitude")
+MAGNITUDE_SUFFIXES = (":resultant", ":resultant_eq", ":magnitude", ":abs")
+
+
+def is_magnitude(s: pd.DataFrame) -> pd.Series:
+    """Items that are magnitudes (>= 0 by construction): resultants.
+
+    From items.parquet ``plane`` ('resultant'), ``quantity`` (containing 'resultant' or
+    'magnitude') or the item name (``...:resultant``, ``...:resultant_eq``).
+    """
+    out = pd.Series(False, index=s.index)
+    for c in ("plane", "quantity"):
+        if c in s.columns:
+            v = s[c].fillna("").astype(str).str.lower()
+            out |= v.isin(MAGNITUDE_PLANES) | v.str.contains("resultant|magnitude")
+    if "item" in s.columns:
+        out |= s["item"].astype(str).str.lower().str.endswith(MAGNITUDE_SUFFIXES)
+    return out
 
 
 def _read(path: Path, notes: list[str], what: str):

@@ -42,6 +42,7 @@ STYLE = {
     "axes.spines.right": False,
     "figure.facecolor": "white",
     "savefig.facecolor": "white",
+    "text.parse_math": False,    # user text ('$' in a name) is drawn literally, never mathtext
 }
 EVENT_STYLE = {"release": ("tab:red", "--"), "motion_start": ("tab:purple", "-."),
                "liftoff": ("black", ":")}
@@ -402,7 +403,8 @@ def history_figure(df: pd.DataFrame, units: dict, events: dict, item: str,
             if thrust:
                 u = units.get(thrust[0], "lbf")
                 ax1.set_ylabel(f"Thrust {unit_label(u)}")
-                legend(ax1, loc="lower right", ncol=len(thrust), frameon=False)
+                legend(ax1, loc="best", ncol=min(len(thrust), 3), frameon=True,
+                       framealpha=0.85, edgecolor="none")
             else:
                 ax1.text(0.5, 0.5, "thrust not stored", transform=ax1.transAxes,
                          ha="center")
@@ -436,9 +438,11 @@ def history_figure(df: pd.DataFrame, units: dict, events: dict, item: str,
         for ax in axes:
             _events(ax, events, label=(ax is legend_ax or (legend_ax is None and ax is ax3)))
             _axes_formatter(ax)
-        legend(ax3, loc="upper left", frameon=False)
+        legend(ax3, loc="best", frameon=True, framealpha=0.85, edgecolor="none")
         if legend_ax is not None:
-            legend(legend_ax, loc="best", frameon=False)
+            legend(legend_ax, loc="best", frameon=True, framealpha=0.85, edgecolor="none")
+        if len(axes) > 1:
+            fig.align_ylabels(list(axes))
         fig.suptitle(title, fontsize=9)
     return fig
 
@@ -676,22 +680,45 @@ def item_statistics(values: np.ndarray, row: pd.Series, side: str, unit: str,
     with matplotlib.rc_context(STYLE):
         fig = new_figure(7.4, 2.55)
         ax1, ax2, ax3 = fig.subplots(1, 3)
+        # x in engineering steps (x 10^3k in the label) so few, short ticks fit
+        ref = np.nanmax(np.abs(np.r_[v, design] if len(v) else [design, 1.0]))
+        e3 = 3 * int(np.floor(np.log10(ref) / 3)) if np.isfinite(ref) and ref > 0 else 0
+        e3 = e3 if abs(e3) >= 3 else 0
+        sc = 10.0 ** e3
+        bw = 1.0
         if len(v):
-            ax1.hist(v, bins=min(40, max(6, int(np.sqrt(len(v))))), density=True,
-                     color="C0", alpha=0.7, label=f"{len(v)} cases")
+            nb = min(40, max(6, int(np.sqrt(len(v)))))
+            _c, edges, _p = ax1.hist(v / sc, bins=nb, color="C0", alpha=0.7,
+                                     label=f"{len(v)} cases")
+            bw = float(edges[1] - edges[0]) * sc
         if np.isfinite(mean) and np.isfinite(std) and std > 0:
             lo = min(v.min() if len(v) else mean, mean - 4 * std)
             hi = max(v.max() if len(v) else mean, mean + 4 * std)
             xs = np.linspace(lo, hi, 200)
-            ax1.plot(xs, np.exp(-0.5 * ((xs - mean) / std) ** 2) / (std * np.sqrt(2 * np.pi)),
-                     color="C3", lw=1.2, label="normal(mean, std)")
+            pdf = np.exp(-0.5 * ((xs - mean) / std) ** 2) / (std * np.sqrt(2 * np.pi))
+            ax1.plot(xs / sc, max(len(v), 1) * bw * pdf, color="C3", lw=1.2,
+                     label="normal pdf (mean, std)")
         if np.isfinite(design):
-            ax1.axvline(design, color="C3", ls="--", lw=1.0, label="design bound")
-        ax1.set_xlabel(f"per-case {side} {u}")
-        ax1.set_ylabel(f"density [1/{unit or '-'}]")
-        legend(ax1, loc="best", frameon=False, fontsize=6.5)
-        ax1.xaxis.set_major_locator(MaxNLocator(4))
-        _axes_formatter(ax1, "x")
+            meth = str(row.get(f"design_method_{side}") or "").strip()
+            ax1.axvline(design / sc, color="C3", ls="--", lw=1.0,
+                        label="design bound" + (f" ({meth})" if meth else ""))
+        fit = str(row.get(f"fit_{side}") or "").strip()
+        q = row.get(f"{fit}_quantile_{side}") if fit else None
+        try:
+            q = float(q)
+        except (TypeError, ValueError):
+            q = float("nan")
+        span = float(np.ptp(v)) if len(v) else 0.0
+        if np.isfinite(q) and len(v) and v.min() - span <= q <= v.max() + span:
+            ax1.axvline(q / sc, color="C4", ls=":", lw=1.0, label=f"{fit} fit P-quantile")
+        scale_txt = f" ×1e{e3}" if e3 else ""
+        ax1.set_xlabel(f"per-case {side} {u}{scale_txt}")
+        ax1.set_ylabel("cases")
+        legend(ax1, loc="best", frameon=True, framealpha=0.85, edgecolor="none",
+               fontsize=6)
+        ax1.xaxis.set_major_locator(MaxNLocator(3))
+        ax1.xaxis.set_major_formatter(FuncFormatter(tick_num))
+        ax1.yaxis.set_major_locator(MaxNLocator(4, integer=True))
         ax1.set_title("histogram")
         if len(v) >= 3:
             xs = np.sort(v)
@@ -722,7 +749,7 @@ def item_statistics(values: np.ndarray, row: pd.Series, side: str, unit: str,
                      ha="center")
         ax3.set_xlabel("cases n [-]")
         ax3.set_ylabel(f"statistic {u}")
-        ax3.set_title("convergence (band: bootstrap)")
+        ax3.set_title("convergence")
         _axes_formatter(ax3)
     return fig
 

@@ -23,8 +23,11 @@ QUANTITY_ORDER = ["axial", "shear", "moment", "spring_force", "spring_moment",
                   "acceleration", "displacement"]
 
 
-def num(x, sig: int = 4) -> str:
-    """``x`` with ``sig`` significant digits (see the module docstring); '—' for NaN."""
+def num(x, sig: int = 4, plain: bool = False) -> str:
+    """``x`` with ``sig`` significant digits (see the module docstring); '—' for NaN.
+
+    ``plain``: small values (below 1e-4) as plain decimals too (``0.00008230``), for a
+    column (event times) whose other rows are plain decimals."""
     try:
         v = float(x)
     except (TypeError, ValueError):
@@ -38,7 +41,7 @@ def num(x, sig: int = 4) -> str:
     r = float(f"{v:.{sig}g}")
     a = abs(r)
     e = math.floor(math.log10(a))
-    if 1e-4 <= a < 1e9:
+    if 1e-4 <= a < 1e9 or (plain and a < 1e-4):
         return f"{r:,.{max(sig - 1 - e, 0)}f}"
     e3 = 3 * (e // 3)
     return f"{r / 10 ** e3:.{max(sig - 1 - (e - e3), 0)}f}e{e3:+03d}"

@@ -1,13 +1,18 @@
 """Render a :class:`~mcloads.reports.document.Document` to PDF with matplotlib's PdfPages.
 
 Pages are US letter, portrait. Layout is a simple flow: headings, wrapped paragraphs,
-tables (header repeated on page breaks, long cells truncated with an ellipsis — the
-HTML holds the full text) and figures (raster at 150 dpi, scaled to the text width).
-Layout runs first, so the contents on page 1 carry page numbers.
+tables (header repeated on page breaks; long cells wrap onto more lines, nothing is cut;
+numeric columns are sized to their longest value; a table that fits on one page is not
+split for a short remainder) and figures (raster at 120 dpi, scaled to the text width).
+Layout runs first, so the contents on page 1 carry page numbers. Every string is drawn
+literally (``parse_math=False``: a ``$`` in a campaign or engine name is not mathtext).
+The PDF is written to a temporary file in the same folder and renamed, so a failed build
+never leaves a partial ``report.pdf``.
 """
 
 from __future__ import annotations
 
+import os
 import textwrap
 from pathlib import Path
 
@@ -18,6 +23,7 @@ PAGE_W, PAGE_H = 8.5, 11.0
 MARGIN_X, MARGIN_TOP, MARGIN_BOTTOM = 0.7, 0.7, 0.75
 TEXT_W = PAGE_W - 2 * MARGIN_X
 CHAR_W = 0.54 / 72          # average glyph width of DejaVu Sans per pt [in]
+BOLD = 1.12                 # bold glyphs are wider
 FONT = {"h1": 15, "h2": 12, "body": 8.5, "table": 6.8, "caption": 7.8, "small": 7}
 
 
@@ -25,16 +31,27 @@ def _lh(size: float) -> float:
     return size * 1.38 / 72
 
 
-def _wrap(text: str, size: float, width: float = TEXT_W) -> list[str]:
-    n = max(int(width / (CHAR_W * size)), 10)
+def _wrap(text: str, size: float, width: float = TEXT_W, minimum: int = 10) -> list[str]:
+    n = max(int(width / (CHAR_W * size)), minimum)
     out = []
     for para in str(text).split("\n"):
         out.extend(textwrap.wrap(para, n) or [""])
     return out
 
 
-def _clip(s: str, n: int) -> str:
-    return s if len(s) <= n else s[: max(n - 1, 1)] + "…"
+def _cell_lines(s: str, n: int, numeric: bool) -> list[str]:
+    """A table cell as lines of at most ``n`` characters: wrapped at spaces (long words
+    broken), never cut. Numeric (right-aligned) cells stay on one line whole."""
+    s = str(s)
+    if numeric or len(s) <= n:
+        return [s]
+    out = []
+    for para in s.split("\n"):
+        out.extend(textwrap.wrap(para, max(n, 3), break_on_hyphens=False) or [""])
+    return out or [""]
+
+
+MIN_TAIL_ROWS = 3          # a table page break never leaves fewer rows than this
 
 
 class _Layout:
@@ -69,28 +86,75 @@ class _Layout:
         self.pages[-1].append(("rect", (x, y, w, h, color)))
 
 
-def _table(lay: _Layout, t: Table):
-    size = FONT["table"]
-    lh = _lh(size) * 1.05
+def _table_widths(t: Table, size: float) -> list[float]:
+    """Column widths [in]: from the content (or ``t.widths``), right-aligned (numeric)
+    columns at least as wide as their longest value, the rest shrunk to fit."""
     ncol = len(t.columns)
     align = t.align or ["l"] * ncol
-    # column widths from content length, then scaled to the text width
+    cw = CHAR_W * size
     want = []
     for j, c in enumerate(t.columns):
         cells = [len(r[j]) for r in t.rows[:200]] + [min(len(c), 14)]
         want.append(min(max(cells), 60) + 1.5)
     if t.widths:
         want = [w * sum(want) / sum(t.widths) for w in t.widths]
-    scale = TEXT_W / (sum(want) * CHAR_W * size)
-    widths = [w * CHAR_W * size * min(scale, 1.6) for w in want]
+    scale = TEXT_W / (sum(want) * cw)
+    widths = [w * cw * min(scale, 1.6) for w in want]
+    # minimum widths: numeric columns hold their longest value whole, text columns their
+    # longest word (up to 14 characters), both with the longest header word (bold)
+    minw = []
+    for j in range(ncol):
+        hword = max((len(w) for w in t.columns[j].split()), default=0)
+        if align[j] == "r":
+            longest = max([len(r[j]) for r in t.rows] + [0])
+        else:
+            longest = min(max([len(w) for r in t.rows for w in r[j].split()] + [0]), 14)
+        minw.append((max(longest, min(hword, 12) * BOLD) + 1.5) * cw + 0.06)
+    widths = [max(w, m) for w, m in zip(widths, minw)]
     tot = sum(widths)
-    widths = [w * TEXT_W / tot for w in widths] if tot > TEXT_W else widths
-    maxch = [max(int(w / (CHAR_W * size)) - 1, 3) for w in widths]
-    head = [_wrap(c, size, w - 0.04) for c, w in zip(t.columns, widths)]
+    if tot > TEXT_W:
+        slack = sum(w - m for w, m in zip(widths, minw))
+        cut = tot - TEXT_W
+        if slack >= cut:
+            widths = [w - (w - m) * cut / slack for w, m in zip(widths, minw)]
+        else:
+            widths = [m * TEXT_W / sum(minw) for m in minw]
+    return widths
+
+
+def _table_prep(t: Table):
+    size = FONT["table"]
+    lh = _lh(size) * 1.05
+    ncol = len(t.columns)
+    align = t.align or ["l"] * ncol
+    widths = _table_widths(t, size)
+    maxch = [max(int((w - 0.08) / (CHAR_W * size)), 3) for w in widths]
+    head = [_wrap(c, size * BOLD, w - 0.08, minimum=3) for c, w in zip(t.columns, widths)]
     hrows = max(len(h) for h in head)
+    cells = [[_cell_lines(v, maxch[j], align[j] == "r") for j, v in enumerate(row)]
+             for row in t.rows]
+    heights = [max(len(c) for c in row) * lh for row in cells] if cells else []
+    head_h = hrows * lh + 0.05
+    cap = _wrap(f"Table {t.number}. {t.caption}", FONT["caption"])
+    cap_h = len(cap) * _lh(FONT["caption"]) + 0.04
+    return size, lh, align, widths, head, hrows, cells, heights, head_h, cap, cap_h
+
+
+def _table_start_height(t: Table) -> float:
+    """Height [in] a table needs where it starts: whole when it fits on a page, else its
+    caption, header and first rows."""
+    *_, cells, heights, head_h, cap, cap_h = _table_prep(t)
+    total = cap_h + head_h + sum(heights)
+    if total <= PAGE_H - MARGIN_TOP - MARGIN_BOTTOM:
+        return total
+    return cap_h + head_h + sum(heights[:MIN_TAIL_ROWS])
+
+
+def _table(lay: _Layout, t: Table):
+    size, lh, align, widths, head, hrows, cells, heights, head_h, cap, cap_h = _table_prep(t)
 
     def header():
-        lay.rect(MARGIN_X, lay.y, sum(widths), hrows * lh + 0.05, "#e4e9f0")
+        lay.rect(MARGIN_X, lay.y, sum(widths), head_h, "#e4e9f0")
         for k in range(hrows):
             lay.y += lh
             x = MARGIN_X
@@ -100,28 +164,53 @@ def _table(lay: _Layout, t: Table):
                 x += widths[j]
         lay.y += 0.05
 
-    cap = _wrap(f"Table {t.number}. {t.caption}", FONT["caption"])
-    lay.need(len(cap) * _lh(FONT["caption"]) + (hrows + 3) * lh)
+    total = cap_h + head_h + sum(heights)
+    usable = PAGE_H - MARGIN_TOP - MARGIN_BOTTOM
+    # keep a table whole when it fits on a page and a split would be short
+    first = min(len(heights), MIN_TAIL_ROWS)
+    if total > lay.room and total <= usable:
+        lay.new_page() if lay.y > MARGIN_TOP + 1e-9 else None
+    else:
+        lay.need(cap_h + head_h + sum(heights[:first]) + 0.02)
     lay.lines(cap, FONT["caption"], weight="bold")
     lay.y += 0.04
     header()
-    for i, row in enumerate(t.rows):
-        if lay.room < lh + 0.02:
+    i = 0
+    shade = 0
+    while i < len(cells):
+        # rows that fit on this page
+        k, h = i, 0.0
+        while k < len(cells) and h + heights[k] + 0.02 <= lay.room:
+            h += heights[k]
+            k += 1
+        if k == i:                              # not even one row: next page
+            k = i + 1
+        if k < len(cells):                      # a break: no tiny tail on the next page
+            rest = len(cells) - k
+            if rest < MIN_TAIL_ROWS and k - i > MIN_TAIL_ROWS:
+                k = max(i + 1, len(cells) - MIN_TAIL_ROWS)
+        for row, rh in zip(cells[i:k], heights[i:k]):
+            if shade % 2:
+                lay.rect(MARGIN_X, lay.y + 0.02, sum(widths), rh, "#f4f6f8")
+            shade += 1
+            y0 = lay.y
+            x = MARGIN_X
+            for j, lines in enumerate(row):
+                for m, s in enumerate(lines):
+                    yy = y0 + (m + 1) * lh
+                    if align[j] == "r":
+                        lay.pages[-1].append(("rtext", (x + widths[j] - 0.04, yy, s, size)))
+                    else:
+                        lay.pages[-1].append(("text", (x + 0.03, yy, s, size, "normal",
+                                                       "black", None)))
+                x += widths[j]
+            lay.y = y0 + rh
+        i = k
+        if i < len(cells):
             lay.new_page()
             lay.lines([f"Table {t.number} (continued)"], FONT["caption"], weight="bold")
             lay.y += 0.04
             header()
-        if i % 2:
-            lay.rect(MARGIN_X, lay.y + 0.02, sum(widths), lh, "#f4f6f8")
-        lay.y += lh
-        x = MARGIN_X
-        for j, v in enumerate(row):
-            s = _clip(v, maxch[j])
-            if align[j] == "r":
-                lay.pages[-1].append(("rtext", (x + widths[j] - 0.04, lay.y, s, size)))
-            else:
-                lay.text(s, size, x=x + 0.03)
-            x += widths[j]
     lay.y += 0.16
 
 
@@ -172,6 +261,8 @@ def _layout(doc: Document) -> tuple[list[list], dict]:
         if isinstance(first, Fig) and first.rgba is not None:   # keep heading with figure
             _w, fh, _c, ch = _figure_size(first)
             lay.need(_lh(size) * 1.5 + 0.3 + fh + ch)
+        elif isinstance(first, Table):                        # ... or with its table
+            lay.need(_lh(size) * 1.5 + 0.3 + _table_start_height(first))
         else:
             lay.need(_lh(size) * 3)
         lay.y += 0.1
@@ -211,10 +302,29 @@ def _layout(doc: Document) -> tuple[list[list], dict]:
 
 
 def render_pdf(doc: Document, path: Path) -> int:
-    """Write ``path``; returns the number of pages."""
+    """Write ``path`` (atomically: a temporary file renamed); returns the number of pages.
+
+    On any error the temporary file is removed and ``path`` is left as it was (absent or
+    the previous report), never a partial PDF.
+    """
+    path = Path(path)
+    pages, _ = _layout(doc)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        n = _write_pages(doc, pages, Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    return n
+
+
+def _write_pages(doc: Document, pages: list, path: Path) -> int:
     from matplotlib.backends.backend_pdf import PdfPages
 
-    pages, _ = _layout(doc)
     n = len(pages)
     with matplotlib.rc_context({"pdf.compression": 6}):
         with PdfPages(path, metadata={"Title": doc.title, "Creator": "mcloads report",
@@ -230,15 +340,15 @@ def render_pdf(doc: Document, path: Path) -> int:
                         x, y, s, size, weight, color, family = a
                         kw = {"family": family} if family else {}
                         fig.text(x / PAGE_W, Y(y), s, fontsize=size, weight=weight,
-                                 color=color, va="baseline", ha="left", **kw)
+                                 color=color, va="baseline", ha="left", parse_math=False, **kw)
                     elif kind == "rtext":
                         x, y, s, size = a
                         fig.text(x / PAGE_W, Y(y), s, fontsize=size, va="baseline",
-                                 ha="right")
+                                 ha="right", parse_math=False)
                     elif kind == "ctext":
                         x, y, s, size = a
                         fig.text(x / PAGE_W, Y(y), s, fontsize=size, va="baseline",
-                                 ha="center", color="white", weight="bold")
+                                 ha="center", color="white", weight="bold", parse_math=False)
                     elif kind == "rect":
                         x, y, w, h, color = a
                         fig.patches.append(matplotlib.patches.Rectangle(
@@ -250,7 +360,7 @@ def render_pdf(doc: Document, path: Path) -> int:
                         ax.imshow(rgba, interpolation="antialiased")
                         ax.set_axis_off()
                 fig.text(0.5, 0.4 / PAGE_H, f"{doc.footer}  —  page {k} of {n}",
-                         fontsize=6.5, ha="center", color="#555555")
+                         fontsize=6.5, ha="center", color="#555555", parse_math=False)
                 pdf.savefig(fig)
                 fig.clear()
     return n
