@@ -175,11 +175,22 @@ def _cmd_example(args, parser) -> int:
         parser.parse_args(["example", "--help"])
         return 0
     text = example_text(args.name)
-    if args.path.exists() and not args.force:
-        raise InputError(str(args.path), "a path that does not exist yet (or --force)", None,
+    path = args.path
+    if path.is_dir():
+        raise InputError(str(path), "a file path to write the example to (e.g. "
+                         f"{path / (args.name + '.toml')})", None, detail="a directory")
+    if not path.parent.is_dir():
+        raise InputError(str(path), "a path in an existing folder", None,
+                         detail=f"no folder {path.parent}")
+    if path.exists() and not args.force:
+        raise InputError(str(path), "a path that does not exist yet (or --force)", None,
                          detail="file exists")
-    args.path.write_text(text)
-    print(f"wrote {args.path}")
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise InputError(str(path), "a writable file path", None,
+                         detail=exc.strerror or str(exc)) from None
+    print(f"wrote {path}")
     return 0
 
 
@@ -198,6 +209,10 @@ def _cmd_run(args, parser) -> int:
     from .config import load_config
     from .runner import print_summary, run_campaign
 
+    if args.scheduler is not None:  # its form before any work; that it answers: run_campaign
+        from .dispatch import check_scheduler_address
+
+        check_scheduler_address(args.scheduler)
     cases = args.cases
     if args.smoke and cases is None:
         cases = SMOKE_CASES
@@ -236,13 +251,16 @@ def _stats(out_dir: Path) -> None:
 
 
 def _event(out_dir: Path) -> str:
-    import tomllib
+    from .config import read_campaign_record
 
     try:
-        record = tomllib.loads((out_dir / "campaign.toml").read_text())
-    except (OSError, tomllib.TOMLDecodeError):
+        record = read_campaign_record(out_dir, require_record=False)
+    except InputError:
         return ""
-    return record.get("mcloads", {}).get("event", record.get("campaign", {}).get("event", ""))
+    meta, camp = record.get("mcloads"), record.get("campaign")
+    meta = meta if isinstance(meta, dict) else {}
+    camp = camp if isinstance(camp, dict) else {}
+    return meta.get("event", camp.get("event", ""))
 
 
 def _report(out_dir: Path, html: bool, pdf: bool) -> None:
@@ -271,10 +289,10 @@ def _report(out_dir: Path, html: bool, pdf: bool) -> None:
 
 
 def _require_campaign_dir(path: Path) -> None:
-    """InputError unless ``path`` is a campaign directory (holds campaign.toml)."""
-    if not (Path(path) / "campaign.toml").is_file():
-        raise InputError(str(path), "a campaign directory (with campaign.toml, written by "
-                         "mcloads run)", None, detail="not found")
+    """InputError unless ``path`` is a campaign directory (a readable campaign record)."""
+    from .config import read_campaign_record
+
+    read_campaign_record(path)
 
 
 def _cmd_stats(args, parser) -> int:

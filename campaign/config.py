@@ -56,6 +56,17 @@ EVENT_INPUTS = {
                      "parse_ground_wind_spec"),
 }
 INPUT_SECTIONS = tuple(sorted({s for secs, _, _ in EVENT_INPUTS.values() for s in secs}))
+MAX_CASES = 1_000_000
+"""Largest campaign ``[campaign] cases`` / ``--cases`` accepted (docs/config.md): a million
+cases of the default liftoff campaign is ~2 days of one core per 1,000 cases/hour and
+tens of GB of extrema; beyond it the client's case tables alone exhaust memory."""
+MAX_STEPS = 1_000_000
+"""Largest number of time steps per case (``duration / dt + 1``) accepted (docs/config.md)."""
+BYTES_PER_STEP_CASE = 2_500
+"""Measured peak memory of a liftoff batch per time step and case (~2.5 kB, 8-case batch of
+the default campaign), for the memory estimate of the ``MAX_STEPS`` message."""
+EXTREMA_BYTES_PER_ROW = 48
+"""Memory of one extrema row (case id, four floats and the item), for the cases estimate."""
 
 
 @dataclass(frozen=True)
@@ -200,16 +211,34 @@ def config_hash(raw: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def read_toml(path: str | Path) -> dict:
-    """Parse a TOML file; syntax errors become :class:`InputError` naming file and line."""
+def read_toml(path: str | Path, what: str = "campaign file") -> dict:
+    """Parse a TOML file; every problem becomes an :class:`InputError` naming the file.
+
+    Missing file, a directory, unreadable, not UTF-8 text, or a TOML syntax error (with
+    its line and column). ``what`` names the file's role in the messages.
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = path.read_bytes()
     except FileNotFoundError:
-        raise InputError(str(path), "an existing campaign file", None, detail="file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(str(path), "a readable UTF-8 text file", None, detail=str(exc)) from None
-    return parse_toml_text(text, str(path))
+        raise InputError(str(path), f"an existing {what}", None, detail="file not found") from None
+    except IsADirectoryError:
+        raise InputError(str(path), f"a {what}", None, detail="a directory, not a file") from None
+    except OSError as exc:
+        raise InputError(str(path), f"a readable {what}", None,
+                         detail=exc.strerror or str(exc)) from None
+    return parse_toml_text(decode_utf8(data, str(path), what), str(path))
+
+
+def decode_utf8(data: bytes, source: str, what: str = "text file") -> str:
+    """``data`` as text; InputError naming ``source`` and the line of the first bad byte."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise InputError(f"{source} line {line}", f"UTF-8 text (a {what})",
+                         None, detail=f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset "
+                         f"{exc.start}; save the file as UTF-8") from None
 
 
 def parse_toml_text(text: str, source: str) -> dict:
@@ -217,6 +246,34 @@ def parse_toml_text(text: str, source: str) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(source, "valid TOML", None, detail=str(exc)) from None
+
+
+RECORD = "campaign.toml"
+
+
+def read_campaign_record(out_dir: str | Path, *, require_record: bool = True) -> dict:
+    """The parsed ``DIR/campaign.toml`` of a campaign directory (written by ``mcloads run``).
+
+    The one reader of campaign records (run's resume check, ``status``, ``stats``,
+    ``rerun``, ``report``): a missing directory or record, a record that is a directory,
+    not UTF-8 or not valid TOML, and (``require_record``) one without the ``[mcloads]``
+    table are :class:`InputError` s naming the path, never tracebacks.
+    """
+    out_dir = Path(out_dir)
+    path = out_dir / RECORD
+    if not out_dir.is_dir():
+        raise InputError(str(out_dir), "a campaign directory (written by mcloads run)", None,
+                         detail="not a directory" if out_dir.exists() else "no such directory")
+    if not path.exists():
+        raise InputError(str(out_dir), f"a campaign directory (with {RECORD}, written by "
+                         "mcloads run)", None, detail=f"no {RECORD} there")
+    raw = read_toml(path, "campaign record (written by mcloads run)")
+    if require_record and not isinstance(raw.get("mcloads"), dict):
+        raise InputError(f"{path}: [mcloads]", "the campaign record table written by mcloads "
+                         "run (config_hash, seed, cases, event, ...)", None,
+                         detail="missing: not a campaign directory written by mcloads run, "
+                                "or its campaign.toml was replaced")
+    return raw
 
 
 def example_names() -> list[str]:
@@ -293,21 +350,71 @@ def config_from_dict(raw: dict, source: str, *, model_nodes=None,
     for key in sections:  # validated by mcloads.inputs below
         root.raw(key, None)
     root.finish()
-    # The inputs need a valid seed, case count and design; other problems are listed too.
-    core_ok = (isinstance(seed, int) and isinstance(cases, int) and cases >= 1
-               and seed >= 0 and sampling in SAMPLING_METHODS)
-    model_ok = bool(model.vehicle) and min(model.lateral_modes or 0, model.longitudinal_modes or 0) >= 1
+    steps_ok = _check_steps(problems, source, time, run)
+    # Model-dependent checks (time step against the modes, output items, input nodes) only
+    # for a library vehicle: an unknown one is one error, not a cascade of node errors.
+    from mcloads.models.library import list_vehicles
+
+    vehicle_ok = model.vehicle in list_vehicles()
+    model_ok = vehicle_ok and min(model.lateral_modes or 0, model.longitudinal_modes or 0) >= 1
     if model_nodes is None and model_ok:  # a real vehicle: the step against its modes
         _capture(problems, check_time_step, model, time, source, EVENT_AXES.get(event, ()))
+    n_items = None
+    if model_nodes is None and vehicle_ok and event in EVENTS:
+        n_items = _capture(problems, check_output_items, event, model.vehicle, outputs,
+                           statistics, source)
+    cases_ok = isinstance(cases, int) and 1 <= cases <= MAX_CASES
+    if isinstance(cases, int) and cases > MAX_CASES:
+        problems.add(cases_error(camp.key_where("cases"), cases, n_items))
+    # The inputs need a valid seed, case count and design; other problems are listed too.
+    core_ok = (isinstance(seed, int) and cases_ok and seed >= 0
+               and sampling in SAMPLING_METHODS and steps_ok)
     inputs = None
     if core_ok and event in EVENT_INPUTS and any(key in raw for key in sections):
         inputs = _capture(problems, _parse_inputs, raw, source, system, event, model.vehicle,
-                          model_nodes, seed, cases, sampling, time, base_dir)
+                          model_nodes if vehicle_ok else (lambda v: None), seed, cases,
+                          sampling, time, base_dir)
     problems.raise_if_any()
 
     return CampaignConfig(name=name, event=event, units=units, seed=seed, cases=cases,
                           sampling=sampling, model=model, time=time, outputs=outputs,
                           statistics=statistics, run=run, source=source, raw=raw, inputs=inputs)
+
+
+def _bytes(n: float) -> str:
+    """``n`` bytes in a readable unit (``"7.3 TB"``)."""
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000.0
+    return f"{n:.3g} PB"  # pragma: no cover
+
+
+def cases_error(where: str, cases: int, n_items: int | None = None) -> InputError:
+    """The InputError for a case count above :data:`MAX_CASES`, with the memory it needs."""
+    if n_items:
+        need = (f"{cases:,} cases x {n_items:,} items of extrema would take about "
+                f"{_bytes(float(cases) * n_items * EXTREMA_BYTES_PER_ROW)}")
+    else:
+        need = f"the case ids alone would take {_bytes(8.0 * cases)}"
+    return InputError(where, f"at most {MAX_CASES:,} cases (the largest campaign mcloads "
+                      "runs, docs/config.md)", cases, detail=need)
+
+
+def _check_steps(problems: Problems, source: str, time: TimeConfig, run: RunConfig) -> bool:
+    """Record an error when a case has more than :data:`MAX_STEPS` time steps."""
+    n = time.duration / time.dt + 1
+    if n <= MAX_STEPS:
+        return True
+    batch = run.batch_size if isinstance(run.batch_size, int) and run.batch_size >= 1 else 1
+    problems.add(InputError(
+        f"{source}: [time] duration, dt", f"at most {MAX_STEPS:,} time steps per case "
+        f"(duration / dt + 1; docs/config.md)", int(n),
+        detail=f"duration {time.duration:g} s / dt {time.dt:g} s; a batch of {batch} cases "
+               "would need about "
+               f"{_bytes(n * batch * BYTES_PER_STEP_CASE)} of memory; shorten the duration "
+               "or lengthen dt"))
+    return False
 
 
 def _capture(problems: Problems, fn, *args):
@@ -332,6 +439,8 @@ def apply_overrides(raw: dict, overrides: dict) -> dict:
             continue
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise InputError(f"--{key.replace('_', '-')}", "an integer >= 1", value)
+        if key == "cases" and value > MAX_CASES:
+            raise cases_error("--cases", value)
         if not isinstance(raw.get(section, {}), dict):
             continue  # reported by validation
         raw.setdefault(section, {})[name] = value
@@ -364,9 +473,19 @@ def _time(t: Table) -> TimeConfig:
 
 def _outputs(t: Table) -> OutputsConfig:
     d = OutputsConfig()
+    monitor = t.string_list("monitor", list(d.monitor))
+    if monitor is not None and not monitor:
+        t.problems.add(InputError(t.key_where("monitor"), "at least one output item name, or "
+                                  "[\"all\"] for every item", monitor, detail="empty list"))
+    elif monitor is not None and "all" in monitor and len(monitor) > 1:
+        t.problems.add(InputError(t.key_where("monitor"), "[\"all\"] alone or a list of "
+                                  "output item names", monitor))
+        monitor = None
     out = OutputsConfig(
         recovery=t.string("recovery", d.recovery, choices=RECOVERY_METHODS),
-        monitor=tuple(t.string_list("monitor", list(d.monitor)) or ()),
+        # an invalid list is reported above or by string_list; keep the default for the
+        # model checks so one mistake is one error
+        monitor=tuple(monitor) if monitor else d.monitor,
         histories=tuple(t.string_list("histories", list(d.histories)) or ()),
     )
     t.finish()
@@ -444,6 +563,165 @@ def check_time_step(model: ModelConfig, time: TimeConfig, source: str,
                 f"({MIN_STEPS_PER_PERIOD} steps per period of {axis} mode {n} at "
                 f"{f_max:.4g} Hz)", time.dt))
     problems.raise_if_any()
+
+
+@dataclass(frozen=True)
+class EventItems:
+    """The output items one event's model produces (what ``[outputs]`` may name).
+
+    Attributes
+    ----------
+    monitorable : tuple of str
+        The names ``[outputs] monitor`` may list, in model order.
+    pattern : str
+        How the names are made, for messages.
+    """
+
+    event: str
+    monitorable: tuple
+    pattern: str
+    _bases: dict = field(repr=False)      # monitorable name -> (axis key, base name)
+    _expand: object = field(repr=False)   # (selected {(axis, base)}) -> recorded item names
+
+    def recorded(self, monitor: tuple, recovery: str = "acceleration") -> tuple:
+        """Every item a campaign monitoring ``monitor`` records (totals and their parts)."""
+        if tuple(monitor) == ("all",):
+            selected = set(self._bases.values())
+        else:
+            selected = {self._bases[m] for m in monitor if m in self._bases}
+        return tuple(self._expand(selected, recovery))
+
+
+def event_items(event: str, vehicle: str) -> EventItems:
+    """The output items of ``event``'s model of library ``vehicle`` (as the pipelines make them).
+
+    liftoff
+        longitudinal pad-model items as named (``P_21-22_at21``) and lateral ones with the
+        plane (``M_21-22_at21:pitch``, ``:yaw``); a lateral item selects both planes; with
+        mode acceleration the interface items add ``:ps`` / ``:dyn`` parts.
+    flight-winds
+        shear and moment items of the lateral flight model with the plane; interface items
+        add ``:ps``, ``:man``, ``:stel``.
+    ground-winds
+        shear, moment and launcher-spring items of the lateral pad model with a suffix
+        ``:drag``, ``:lift``, ``:pitch``, ``:yaw``, ``:resultant``, ``:resultant_eq`` (one
+        selects them all).
+    """
+    from mcloads.models.library import load_vehicle
+
+    from .pipeline import PLANES, interface_items
+
+    itf = set(interface_items(vehicle))
+    if event == "liftoff":
+        lon = load_vehicle(vehicle, axis="longitudinal", condition="pad").output_names
+        lat = load_vehicle(vehicle, axis="lateral", condition="pad").output_names
+        bases = {n: ("lon", n) for n in lon}
+        bases.update({f"{n}:{p}": ("lat", n) for p in PLANES for n in lat})
+
+        def expand(sel, recovery):
+            out = [n for n in lon if ("lon", n) in sel]
+            out += [f"{n}:{p}" for p in PLANES for n in lat if ("lat", n) in sel]
+            if recovery != "acceleration":  # parts only with mode acceleration
+                return out
+            parts = [n for n in lon if ("lon", n) in sel and n in itf]
+            parts += [f"{n}:{p}" for p in PLANES for n in lat if ("lat", n) in sel and n in itf]
+            return out + [f"{n}:{part}" for n in parts for part in ("ps", "dyn")]
+
+        pattern = ("longitudinal items as the model names them (e.g. 'P_21-22_at21'), lateral "
+                   "items with the plane (e.g. 'M_21-22_at21:pitch', 'V_21-22_at21:yaw')")
+    elif event == "flight-winds":
+        from .flight_pipeline import LOAD_QUANTITIES, PARTS
+
+        model = load_vehicle(vehicle, axis="lateral", condition="flight")
+        names = [o.name for o in model.outputs if o.quantity in LOAD_QUANTITIES]
+        bases = {f"{n}:{p}": ("lat", n) for p in PLANES for n in names}
+
+        def expand(sel, recovery):
+            out = [f"{n}:{p}" for p in PLANES for n in names if ("lat", n) in sel]
+            return out + [f"{n}:{p}:{part}" for p in PLANES for n in names
+                          if ("lat", n) in sel and n in itf for part in PARTS]
+
+        pattern = ("shear and moment items of the lateral flight model with the plane "
+                   "(e.g. 'M_21-22_at21:pitch', 'V_21-22_at21:yaw')")
+    elif event == "ground-winds":
+        from .ground_pipeline import LOAD_QUANTITIES, SUFFIXES
+
+        model = load_vehicle(vehicle, axis="lateral", condition="pad")
+        names = [o.name for o in model.outputs if o.quantity in LOAD_QUANTITIES]
+        bases = {f"{n}:{s}": ("lat", n) for s in SUFFIXES for n in names}
+
+        def expand(sel, recovery):
+            return [f"{n}:{s}" for s in SUFFIXES for n in names if ("lat", n) in sel]
+
+        pattern = ("shear, moment and launcher-spring items of the lateral pad model with "
+                   "a suffix " + ", ".join(f":{s}" for s in SUFFIXES)
+                   + " (e.g. 'MR_70-71:drag', 'M_21-22_at21:pitch')")
+    else:
+        raise ValueError(f"unknown event {event!r}")
+    return EventItems(event, tuple(bases), pattern, bases, expand)
+
+
+def _unknown_items(where: str, names, valid, expected: str,
+                   unmonitored=()) -> InputError | None:
+    """InputError listing the ``names`` not in ``valid``, with close matches.
+
+    ``unmonitored``: items the model has but the campaign does not record (not monitored).
+    """
+    import difflib
+
+    valid_set, elsewhere = set(valid), set(unmonitored)
+    bad = list(dict.fromkeys(n for n in names if n not in valid_set))
+    if not bad:
+        return None
+    notes = []
+    missing = [n for n in bad if n in elsewhere]
+    if missing:
+        notes.append(f"not monitored: {', '.join(map(repr, missing[:4]))}"
+                     f"{' ...' if len(missing) > 4 else ''}; add to [outputs] monitor")
+    unknown = [n for n in bad if n not in elsewhere]
+    if unknown:
+        notes.append("unknown item" + ("s" if len(unknown) > 1 else ""))
+    for n in unknown[:3]:
+        close = difflib.get_close_matches(n, list(valid), n=3, cutoff=0.75)
+        if close:
+            notes.append(f"{n!r}: did you mean {' or '.join(map(repr, close))}?")
+    return InputError(where, expected, bad if len(bad) > 1 else bad[0], detail="; ".join(notes))
+
+
+def check_output_items(event: str, vehicle: str, outputs: OutputsConfig,
+                       statistics: StatisticsConfig, source: str) -> int:
+    """InputError for item names of ``[outputs]`` / ``[statistics] pairs`` the model lacks.
+
+    ``monitor`` must name items of the event's model (:func:`event_items`); ``histories``
+    and ``pairs`` items the campaign records (the monitored items and their parts). Returns
+    the number of recorded items.
+    """
+    items = event_items(event, vehicle)
+    problems = Problems()
+    monitor = tuple(outputs.monitor)
+    if monitor != ("all",):
+        err = _unknown_items(f"{source}: [outputs] monitor",
+                             monitor, items.monitorable,
+                             f"\"all\" or output items of the {event} model: {items.pattern}")
+        if err is not None:
+            problems.add(err)
+            monitor = tuple(m for m in monitor if m in set(items.monitorable)) or ("all",)
+    recorded = items.recorded(monitor, outputs.recovery)
+    every = items.recorded(("all",), outputs.recovery)
+    what = ("items the campaign records (the monitored items" +
+            (" and their parts" if event != "ground-winds" else "") + ")")
+    if outputs.histories:
+        err = _unknown_items(f"{source}: [outputs] histories", outputs.histories, recorded,
+                             f"{what}; {items.pattern}", every)
+        if err is not None:
+            problems.add(err)
+    for i, pair in enumerate(statistics.pairs):
+        err = _unknown_items(f"{source}: [statistics] pairs[{i}]", pair, recorded,
+                             f"a pair of {what}; {items.pattern}", every)
+        if err is not None:
+            problems.add(err)
+    problems.raise_if_any()
+    return len(recorded)
 
 
 def vehicle_nodes(vehicle: str) -> set[str]:

@@ -33,6 +33,7 @@ count (one).
 from __future__ import annotations
 
 import os
+import re
 import sys
 import time
 import uuid
@@ -42,6 +43,7 @@ from typing import Callable, Iterable, Protocol
 import pandas as pd
 
 from mcloads.models.blas import blas_thread_counts, blas_threads  # noqa: F401  (re-exported)
+from mcloads.models.errors import InputError
 
 _BLAS_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
               "BLIS_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
@@ -111,19 +113,115 @@ def worker_environ() -> dict:
             "MALLOC_MMAP_THRESHOLD_": str(32 << 20)}  # glibc's maximum dynamic threshold
 
 
+class SchedulerError(InputError):
+    """The Dask scheduler given with ``--scheduler`` cannot be used: a malformed address,
+    no scheduler answering there, or no worker joining it."""
+
+
+_SCHEDULER_FORM = "a Dask scheduler address 'tcp://host:port' (e.g. tcp://10.0.0.5:8786)"
+_HOST = re.compile(r"^[A-Za-z0-9]([A-Za-z0-9._-]*[A-Za-z0-9])?$")
+
+
+def check_scheduler_address(address) -> str:
+    """``address`` if it is a well-formed scheduler address, else :class:`SchedulerError`.
+
+    ``scheme://host:port`` with a scheme Dask knows (``tcp``, ``tls``, ``ws``, ``wss``,
+    ``ucx``; ``inproc://...`` too), or ``host:port`` (tcp). Only the form is checked;
+    :meth:`Dispatcher.connect` checks that a scheduler answers there.
+    """
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import backends
+
+    if not isinstance(address, str) or not address.strip():
+        raise SchedulerError("--scheduler", _SCHEDULER_FORM, address)
+    scheme, loc = parse_address(address.strip())
+    if scheme not in backends:
+        raise SchedulerError("--scheduler", _SCHEDULER_FORM, address,
+                             detail=f"unknown scheme {scheme!r}; one of {sorted(backends)}")
+    if scheme == "inproc":
+        return address
+    try:
+        host, port = parse_host_port(loc)
+    except (ValueError, TypeError):
+        raise SchedulerError("--scheduler", _SCHEDULER_FORM, address,
+                             detail="no ':port'" if ":" not in loc else "no host:port") from None
+    if not (_HOST.match(host) or (":" in host and re.fullmatch(r"[0-9A-Fa-f:.]+", host))):
+        raise SchedulerError("--scheduler", _SCHEDULER_FORM, address,
+                             detail=f"not a host name or IP address: {host!r}")
+    if not 1 <= port <= 65535:
+        raise SchedulerError("--scheduler", _SCHEDULER_FORM, address,
+                             detail=f"port {port} outside 1..65535")
+    return address
+
+
+def _seconds(timeout) -> float:
+    from dask.utils import parse_timedelta
+
+    return float(parse_timedelta(timeout, default="seconds"))
+
+
 @dataclass
 class Dispatcher:
-    """Runs batches and hands each finished one to ``on_result`` as it completes."""
+    """Runs batches and hands each finished one to ``on_result`` as it completes.
+
+    With ``scheduler``, call :meth:`connect` before any work (the runner does, before it
+    builds a model or writes the campaign directory): it attaches to the scheduler and waits
+    for a worker, and turns every failure into one :class:`SchedulerError`; :meth:`close`
+    detaches (``run`` does at its end).
+    """
 
     workers: int = 2
     scheduler: str | None = None
     retries: int = 2
     worker_timeout_s: float = 120.0  # wait this long for a worker of an existing cluster
+    connect_timeout_s: float | str | None = None  # None: Dask's comm.timeouts.connect (30 s)
+    _client: object = field(default=None, init=False, repr=False, compare=False)
+
+    def connect(self) -> None:
+        """Attach to ``scheduler`` and wait for one worker (nothing without a scheduler).
+
+        Raises :class:`SchedulerError` for a malformed address, when no scheduler answers
+        within the connect timeout, and when no worker joins within ``worker_timeout_s``.
+        """
+        if self.scheduler is None or self._client is not None:
+            return
+        import dask
+        from distributed import Client
+
+        address = check_scheduler_address(self.scheduler)
+        timeout = (self.connect_timeout_s if self.connect_timeout_s is not None
+                   else dask.config.get("distributed.comm.timeouts.connect"))
+        where = f"--scheduler {address}"
+        try:
+            client = Client(address, timeout=timeout)
+        except Exception as exc:  # refused, timed out, not a Dask scheduler answering
+            raise SchedulerError(where, "a Dask scheduler answering at that address", None,
+                                 detail=f"none after {_seconds(timeout):g} s: "
+                                        f"{type(exc).__name__}: {_first_line(exc)}") from None
+        try:
+            client.wait_for_workers(1, timeout=self.worker_timeout_s)
+        except Exception:
+            client.close()
+            raise SchedulerError(where, "a scheduler with at least one worker", None,
+                                 detail=f"no worker joined within {self.worker_timeout_s:g} s; "
+                                        f"start workers with 'dask worker {address} "
+                                        "--nthreads 1'") from None
+        except BaseException:
+            client.close()
+            raise
+        self._client = client
+
+    def close(self) -> None:
+        """Detach from the scheduler (if attached)."""
+        client, self._client = self._client, None
+        if client is not None:
+            client.close()
 
     def run(self, context: BatchContext, batches: Iterable[tuple[int, list[int]]],
             on_result: Callable[[BatchOutput], None]) -> None:
         batches = list(batches)
         if not batches:
+            self.close()
             return
         if self.scheduler is None and self.workers == 0:
             with blas_threads(1):
@@ -142,12 +240,8 @@ class Dispatcher:
                               "distributed.admin.system-monitor.gil.enabled": False,
                               "distributed.nanny.pre-spawn-environ": worker_environ()}):
             if self.scheduler:
-                client = Client(self.scheduler, timeout="30s")
-                try:
-                    client.wait_for_workers(1, timeout=self.worker_timeout_s)
-                except BaseException:
-                    client.close()
-                    raise
+                self.connect()
+                client, self._client = self._client, None
             else:
                 saved = {v: os.environ.get(v) for v in _BLAS_VARS}
                 os.environ.update(single_thread_blas_env())
@@ -225,6 +319,11 @@ class Progress:
         if self.tty:
             self.stream.write("\n")
             self.stream.flush()
+
+
+def _first_line(exc: BaseException, limit: int = 200) -> str:
+    text = (str(exc).strip().splitlines() or [""])[0]
+    return text if len(text) <= limit else text[:limit] + " ..."
 
 
 def _fmt_eta(seconds: float) -> str:

@@ -10,7 +10,6 @@ and every recovered item, with units (``mcloads.units``) and the case's event ti
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,18 +18,15 @@ import pandas as pd
 
 from mcloads.models.errors import InputError
 
-from .config import config_from_dict
-from .store import CampaignStore, StoreError, write_table
+from .config import config_from_dict, read_campaign_record
+from .store import CampaignStore, write_table
 
 
 def load_campaign_config(out_dir: Path):
     """The validated config recorded in ``DIR/campaign.toml`` (its [mcloads] record removed)."""
     store = CampaignStore(out_dir)
-    if not store.exists():
-        raise StoreError(str(out_dir), "a campaign directory (with campaign.toml)", None,
-                         detail="not found")
-    raw = tomllib.loads(store.config_path.read_text())
-    record = raw.pop("mcloads", {})
+    raw = read_campaign_record(out_dir)  # InputError: no directory, no or bad record
+    record = raw.pop("mcloads")
     # relative input paths resolve where the original campaign file was, as in the run
     return config_from_dict(raw, str(store.config_path), base_dir=record.get("base_dir"))
 

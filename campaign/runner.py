@@ -117,7 +117,8 @@ class RunSummary:
 def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: int = 2,
                  scheduler: str | None = None, resume: bool = True, force: bool = False,
                  smoke: bool = False, build_context=None, progress_stream=None,
-                 after_write=None) -> RunSummary:
+                 after_write=None, connect_timeout_s=None,
+                 worker_timeout_s: float = 120.0) -> RunSummary:
     """Run (or resume) a campaign into ``out_dir``.
 
     Parameters
@@ -139,6 +140,11 @@ def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: i
         ``build_context(cfg) -> BatchContext``; default :func:`mcloads.campaign.pipeline.build_context`.
     after_write : callable, optional
         Called with each written :class:`BatchOutput` (tests use it to interrupt runs).
+    connect_timeout_s, worker_timeout_s : optional
+        With ``scheduler``: how long to wait for the scheduler to answer (default Dask's
+        ``distributed.comm.timeouts.connect``, 30 s) and for its first worker (120 s). The
+        scheduler is attached before any model is built or file written; a failure is a
+        :class:`~mcloads.campaign.dispatch.SchedulerError`.
     """
     t0 = time.monotonic()
     out_dir = Path(out_dir) if out_dir is not None else default_out_dir(cfg, smoke)
@@ -154,6 +160,19 @@ def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: i
                              "(the campaign being run)", (recorded or "")[:12],
                              detail="the directory holds a different campaign; use another "
                                     "--out, or --force to resume anyway")
+    dispatcher = Dispatcher(workers=workers, scheduler=scheduler, retries=cfg.run.retries,
+                            worker_timeout_s=worker_timeout_s,
+                            connect_timeout_s=connect_timeout_s)
+    dispatcher.connect()  # an external cluster answers, with a worker, before any work
+    try:
+        return _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
+                    progress_stream, after_write)
+    finally:
+        dispatcher.close()
+
+
+def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
+         progress_stream, after_write) -> RunSummary:
     store.prepare()  # writable? (before any model is built or case runs)
     if build_context is None:
         from .pipeline import build_context
@@ -187,8 +206,7 @@ def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: i
             after_write(out)
 
     try:
-        Dispatcher(workers=workers, scheduler=scheduler, retries=cfg.run.retries).run(
-            context, todo, on_result)
+        dispatcher.run(context, todo, on_result)
     finally:
         progress.close()
     with _store_errors(out_dir):

@@ -2,22 +2,25 @@
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
-from .store import CampaignStore, StoreError
+from mcloads.models.errors import InputError
+
+from .config import read_campaign_record
+from .store import CampaignStore
 
 
 def campaign_status(out_dir: Path) -> list[str]:
     """Lines describing the campaign in ``out_dir`` (cases done, failed, liftoff times)."""
     store = CampaignStore(out_dir)
-    if not store.exists():
-        raise StoreError(str(out_dir), "a campaign directory (with campaign.toml)", None,
-                         detail="not found")
-    record = tomllib.loads(store.config_path.read_text())
-    meta = record.get("mcloads", {})
-    name = record.get("campaign", {}).get("name", "?")
-    total = int(meta.get("cases", 0))
+    record = read_campaign_record(out_dir)  # InputError: no directory, no or bad record
+    meta = record["mcloads"]
+    camp = record.get("campaign")
+    name = camp.get("name", "?") if isinstance(camp, dict) else "?"
+    total = meta.get("cases")
+    if isinstance(total, bool) or not isinstance(total, int) or total < 0:
+        raise InputError(f"{store.config_path}: [mcloads] cases", "the campaign's case count "
+                         "(an integer >= 0, written by mcloads run)", total)
     ext = store.read_extrema()
     # resume works by case ids: count the ids of this campaign (an extension may be pending)
     done = int(ext["case_id"][ext["case_id"] < total].nunique()) if len(ext) else 0
@@ -27,7 +30,7 @@ def campaign_status(out_dir: Path) -> list[str]:
     lines = [
         f"campaign: {name}{'  (SMOKE RUN)' if meta.get('smoke') else ''}",
         f"directory: {out_dir}",
-        f"config hash: {meta.get('config_hash', '?')[:12]}  seed: {meta.get('seed')}  "
+        f"config hash: {str(meta.get('config_hash', '?'))[:12]}  seed: {meta.get('seed')}  "
         f"units: {meta.get('units')}",
         f"cases: {done} done, {failed} failed, {max(total - done - failed, 0)} to go "
         f"of {total} ({'finished' if finished else 'running or interrupted'})",

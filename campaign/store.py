@@ -132,12 +132,24 @@ class CampaignStore:
         return self.config_path.exists()
 
     def recorded_hash(self) -> str | None:
+        """The config hash of the campaign record (None without a record or hash).
+
+        A record that cannot be read (a directory, not UTF-8, invalid TOML) is a
+        :class:`StoreError` naming it: the directory holds something else than a campaign.
+        """
         if not self.config_path.exists():
             return None
-        import tomllib
+        from .config import read_campaign_record
 
-        record = tomllib.loads(self.config_path.read_text()).get("mcloads", {})
-        return record.get("config_hash")
+        try:
+            raw = read_campaign_record(self.root, require_record=False)
+        except InputError as err:
+            raise StoreError(str(self.root), "an output directory that is new or holds a "
+                             "campaign (to resume)", None,
+                             detail=f"its campaign.toml is unreadable: {err}; "
+                                    "use another --out, or remove that file") from None
+        record = raw.get("mcloads", {})
+        return record.get("config_hash") if isinstance(record, dict) else None
 
     def write_config(self, text: str) -> None:
         atomic_write_bytes(self.config_path, text.encode())

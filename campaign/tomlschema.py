@@ -53,8 +53,11 @@ class Table:
         self.system = system
         self.problems = problems
         self._used: set[str] = set()
-        if not isinstance(data, dict):
-            problems.add(InputError(where, "a table", data))
+        # A scalar where a table belongs (``campaign = 5``): one error here; its keys are
+        # then not reported missing one by one (a cascade of spurious errors).
+        self.valid = isinstance(data, dict)
+        if not self.valid:
+            problems.add(InputError(self.where.rstrip(":"), "a table", data))
 
     def key_where(self, key: str) -> str:
         return f"{self.where} {key}"
@@ -74,8 +77,9 @@ class Table:
         if key in self.data:
             return self.data[key]
         if default is _MISSING:
-            self.problems.add(InputError(self.key_where(key), "this key (required)", None,
-                                         detail="missing"))
+            if self.valid:
+                self.problems.add(InputError(self.key_where(key), "this key (required)", None,
+                                             detail="missing"))
             return None
         return default
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from mcloads.inputs.distributions import Problems, check_keys, is_number, parse_distribution
 from mcloads.inputs.sampling import SamplingPlan, check_plan, parse_sampling_plan
-from mcloads.inputs.winds import WindsSpec, parse_winds_section
+from mcloads.inputs.winds import WindsSpec, parse_winds_section, read_text_file
 from mcloads.models.errors import InputError
 from mcloads.models.flight import AUTOPILOTS, Aero, Autopilot, Control, Trajectory
 from mcloads.models.maneuver import COUPLINGS
@@ -132,10 +132,7 @@ def _data_path(*parts):
 
 def _rows(path: Path):
     """(line number, cells) of the non-comment, non-blank lines of a CSV file."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(str(path), "a readable CSV file", None, detail=str(exc)) from None
+    text = read_text_file(path, "CSV file")
     out = []
     for i, line in enumerate(text.splitlines(), start=1):
         s = line.strip()
@@ -375,10 +372,19 @@ def _check_nodes(nodes, where, model_nodes, p):
 
 def _control(table, w, model_nodes, p) -> Control | None:
     gimbals = table.get("gimbals", {"64": 352900.0, "52": 72176.0})
-    if not (isinstance(gimbals, dict) and gimbals and all(is_number(v) and v >= 0
-                                                          for v in gimbals.values())
-            and sum(gimbals.values()) > 0):
-        p.add(f"{w} gimbals", "a table {node = thrust share or thrust (any unit), ...}", gimbals)
+    expected = "a table {node = thrust share or thrust (any unit), ...}"
+    if not (isinstance(gimbals, dict) and gimbals):
+        p.add(f"{w} gimbals", expected, gimbals)
+        return None
+    bad = False
+    for node, v in gimbals.items():  # name the gimbal whose value is wrong
+        if not (is_number(v) and v >= 0):
+            p.add(f"{w.rstrip(']')}.gimbals] {node}", "a thrust share or thrust >= 0 (a number)", v)
+            bad = True
+    if bad:
+        return None
+    if not sum(gimbals.values()) > 0:
+        p.add(f"{w} gimbals", f"{expected} with a total > 0", gimbals)
         return None
     _check_nodes(list(gimbals), f"{w} gimbals", model_nodes, p)
     share = np.array([float(v) for v in gimbals.values()])

@@ -49,6 +49,7 @@ import numpy as np
 from mcloads.models.errors import InputError
 from mcloads.models.units import IN_LBF_S, UnitSystem, to_system
 from mcloads.inputs.distributions import Problems, unit_factor
+from mcloads.inputs.winds import read_text_file
 
 DATA_DIR = Path(__file__).parent / "data" / "thrust_curves"
 
@@ -212,11 +213,8 @@ def read_thrust_curve(path, system: UnitSystem = IN_LBF_S, name: str | None = No
         numbers, NaN, unsorted or repeated times, negative thrust, fewer than 2 rows.
     """
     path = Path(path)
-    fname = path.name
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as err:
-        raise InputError(str(path), "a readable thrust-curve CSV file", detail=str(err)) from None
+    fname = str(path)  # messages name the full path: a library folder holds many curves
+    lines = read_text_file(path, "thrust-curve CSV file").splitlines()
     k = 0
     while k < len(lines) and (not lines[k].strip() or lines[k].lstrip().startswith("#")):
         k += 1
@@ -282,9 +280,14 @@ class ThrustLibrary:
 def load_library(directory, system: UnitSystem = IN_LBF_S) -> ThrustLibrary:
     """Read every ``*.csv`` in ``directory`` as a curve named by its file stem."""
     directory = Path(directory)
+    expected = "a folder holding thrust-curve *.csv files"
+    if not directory.exists():
+        raise InputError(str(directory), expected, None, detail="the folder does not exist")
+    if not directory.is_dir():
+        raise InputError(str(directory), expected, None, detail="a file, not a folder")
     files = sorted(directory.glob("*.csv"))
     if not files:
-        raise InputError(str(directory), "a folder holding thrust-curve *.csv files", "none")
+        raise InputError(str(directory), expected, None, detail="no *.csv file in it")
     p = Problems()
     curves = {}
     for f in files:

@@ -69,6 +69,7 @@ soundings are SYNTHETIC, not measurements.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import re
 from dataclasses import dataclass, field
@@ -210,23 +211,45 @@ def _parse_header_cell(cell: str, where: str, problems: Problems):
     return quantity, factor
 
 
+def read_text_file(path, what: str = "CSV file") -> str:
+    """The text of ``path``; :class:`InputError` naming the full path when it cannot be read
+    or is not UTF-8 text (with the line of the first bad byte). Shared by the input readers
+    (soundings, thrust curves, trajectory and aerodynamic tables)."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise InputError(str(path), f"a readable {what}", None,
+                         detail="a directory, not a file") from None
+    except OSError as exc:
+        raise InputError(str(path), f"a readable {what}", None,
+                         detail=exc.strerror or str(exc)) from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise InputError(f"{path} line {line}", f"UTF-8 text (a {what})", None,
+                         detail=f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset "
+                                f"{exc.start}; save the file as UTF-8") from None
+
+
 def _read_lines(path: Path):
     """(comment metadata, header (line no, cells), data rows [(line no, cells)])."""
     meta, header, rows = {}, None, []
-    with open(path, newline="", encoding="utf-8") as fh:
-        for lineno, cells in enumerate(csv.reader(fh), start=1):
-            if not cells or all(not c.strip() for c in cells):
-                continue
-            first = cells[0].strip()
-            if header is None and first.startswith("#"):
-                m = re.fullmatch(r"#\s*([A-Za-z_]+)\s*[:=]\s*(.*)", ",".join(cells).strip())
-                if m:
-                    meta[m.group(1).lower()] = m.group(2).strip()
-                continue
-            if header is None:
-                header = (lineno, cells)
-            else:
-                rows.append((lineno, cells))
+    text = read_text_file(path, "CSV wind sounding")
+    for lineno, cells in enumerate(csv.reader(io.StringIO(text, newline="")), start=1):
+        if not cells or all(not c.strip() for c in cells):
+            continue
+        first = cells[0].strip()
+        if header is None and first.startswith("#"):
+            m = re.fullmatch(r"#\s*([A-Za-z_]+)\s*[:=]\s*(.*)", ",".join(cells).strip())
+            if m:
+                meta[m.group(1).lower()] = m.group(2).strip()
+            continue
+        if header is None:
+            header = (lineno, cells)
+        else:
+            rows.append((lineno, cells))
     return meta, header, rows
 
 
