@@ -242,12 +242,42 @@ def _stats(out_dir: Path) -> None:
     stats = compute_campaign_statistics(out_dir)
     for line in summary_lines(stats):
         print(line)
+    done, planned = _case_counts(out_dir)
+    if planned is not None and done < planned:
+        print(f"mcloads: PARTIAL statistics: {done} of {planned} planned cases completed "
+              "(the campaign is running or was interrupted; run `mcloads stats` again later)")
     print(f"mcloads: statistics in {out_dir / 'statistics.parquet'}")
     if _event(out_dir) == "flight-winds":  # T96 App. A per station
         from .flight_pipeline import titan_station_combination
 
         titan_station_combination(out_dir)
         print(f"mcloads: load combination (T96 App. A) in {out_dir / 'combination.parquet'}")
+
+
+def _case_counts(out_dir: Path) -> tuple[int, int | None]:
+    """(completed cases, planned cases or None when the record does not say)."""
+    from .config import read_campaign_record
+    from .store import CampaignStore
+
+    done = len(CampaignStore(out_dir).completed_cases())
+    camp = read_campaign_record(out_dir, require_record=False).get("campaign")
+    planned = camp.get("cases") if isinstance(camp, dict) else None
+    return done, planned if isinstance(planned, int) else None
+
+
+def _statistics_current(out_dir: Path) -> bool:
+    """True when statistics.parquet was computed from the batches the directory holds now
+    (a run extended or resumed with ``--no-report`` leaves it stale)."""
+    from .store import CampaignStore, read_metadata
+
+    path = out_dir / "statistics.parquet"
+    if not path.exists():
+        return False
+    try:
+        meta = read_metadata(path)
+    except (OSError, ValueError):
+        return False
+    return meta.get("completed_batches") == sorted(CampaignStore(out_dir).completed_batches())
 
 
 def _event(out_dir: Path) -> str:
@@ -267,7 +297,7 @@ def _report(out_dir: Path, html: bool, pdf: bool) -> None:
     """Make sure DIR holds what the report needs, then build it."""
     from .rerun import governing_cases, history_path, rerun_case
 
-    if not (out_dir / "statistics.parquet").exists():
+    if not _statistics_current(out_dir):
         _stats(out_dir)
     context = None
     for case in governing_cases(out_dir):

@@ -49,12 +49,22 @@ class StoreError(InputError):
     """The campaign directory cannot be written or does not match the campaign."""
 
 
+def _read_umask() -> int:
+    mask = os.umask(0o022)  # read once at import (os.umask is process-wide: no later calls)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (tmp file in the same directory + rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give what open() would
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
@@ -188,6 +198,10 @@ class CampaignStore:
             stale = [p for p in d.glob(".part-*.tmp")]
             stale += [p for p in self._part_files(kind) if _part_number(p) not in complete]
             for p in stale:
+                p.unlink(missing_ok=True)
+                removed.append(p)
+        for d in (self.root, self.root / "histories"):  # atomic writes a kill interrupted
+            for p in (d.glob(".*.tmp") if d.is_dir() else ()):
                 p.unlink(missing_ok=True)
                 removed.append(p)
         return removed
