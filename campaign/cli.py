@@ -232,6 +232,9 @@ def _cmd_run(args, parser) -> int:
 
 def _post_run(out_dir: Path) -> None:
     """Statistics and the report at the end of a run."""
+    if not _case_counts(out_dir)[0]:
+        print("mcloads: no case completed: no statistics and no report", file=sys.stderr)
+        return
     _stats(out_dir)
     _report(out_dir, html=True, pdf=True)
 
@@ -341,6 +344,9 @@ def _cmd_rerun(args, parser) -> int:
 
 def _cmd_report(args, parser) -> int:
     _require_campaign_dir(args.dir)
+    if not _case_counts(args.dir)[0]:
+        raise InputError(str(args.dir), "a campaign directory with completed cases to report",
+                         "no completed case")
     html, pdf = (True, True) if not (args.html or args.pdf) else (args.html, args.pdf)
     _report(args.dir, html=html, pdf=pdf)
     return 0

@@ -52,3 +52,16 @@ def test_resume_cleanup_removes_interrupted_history_and_table_writes(reference_d
     removed = CampaignStore(out).clean_incomplete()
     assert all(not p.exists() for p in junk) and set(junk) <= set(removed)
     assert keep.exists()
+
+
+def test_report_of_a_directory_without_completed_cases_is_a_clear_error(reference_dir, tmp_path,
+                                                                        capsys):
+    out = tmp_path / "run"
+    shutil.copytree(reference_dir, out)
+    for kind in ("extrema", "events", "failures"):
+        shutil.rmtree(out / kind, ignore_errors=True)
+    assert cli.main(["report", str(out)]) == 2
+    assert "no completed case" in capsys.readouterr().err
+    cli._post_run(out)  # the end of a run where every case failed: said, no traceback
+    assert "no case completed" in capsys.readouterr().err
+    assert not (out / "report.html").exists()
