@@ -338,7 +338,7 @@ def config_from_dict(raw: dict, source: str, *, model_nodes=None,
     seed = camp.integer("seed", minimum=0)
     cases = camp.integer("cases", 1000, minimum=1)
     sampling = camp.string("sampling", "random", choices=SAMPLING_METHODS)
-    camp.raw("description", "")
+    camp.string("description", "")
     camp.finish()
 
     model = _model(root.table("model"))

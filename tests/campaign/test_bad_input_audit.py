@@ -397,3 +397,9 @@ def test_bad_gimbal_value_names_its_node(capsys, tmp_path):
     code, err = validate(capsys, tmp_path, text)
     assert code == 2 and "[flight.gimbals] 64: expected a thrust share or thrust >= 0" in err
     assert "found 'lots'" in err
+
+
+def test_description_must_be_text(capsys, tmp_path):
+    text = sub(example_text("liftoff"), r'^description = .*$', "description = 42")
+    code, err = validate(capsys, tmp_path, text)
+    assert code == 2 and "[campaign] description: expected a string, found 42" in err
