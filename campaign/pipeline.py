@@ -10,12 +10,21 @@ runs a batch of cases:
 2. Longitudinal model: gravity ``-m_i g`` on every mass, static initial deflection under the
    t = 0 loads (S66 Eq 4.5), then :func:`mcloads.models.liftoff.solve_liftoff` on the pad
    set while the compression-only launcher spring carries load and on the free-free set
-   after liftoff (with recontact). Held-down launches (instantaneous and controlled
-   release) keep the launcher connection bilateral until the release time; from then the
-   mechanism force history (Fig. 4.13) acts on the vehicle. Its liftoff time is the case's
-   liftoff time.
+   after liftoff (with recontact). Held-down launches keep the launcher connection
+   bilateral (clamped) until ``clamp_until``: the release time for an instantaneous
+   release, motion start for a controlled one (the holddown restrains the vehicle until
+   its pressure has bled below the restraining level, S66 4.4.2.2). At that instant the
+   solver takes the clamp force from the state and, for a controlled release, keeps
+   applying it times the Fig. 4.13 bleed (``hold_release``), so the launcher force is
+   continuous; the other mechanism forces (aux arm, rise-off, arm weight) act as given.
+   The first pad -> free switch is the case's ``liftoff`` (the vehicle leaves the
+   launcher contact: motion start for a controlled release, the release for an
+   instantaneous one, thrust reaching the launcher load for a free launch); ``release``
+   and ``motion_start`` are the mechanism's events from the forcing.
 3. Lateral model, both planes as one batch (the vehicle is axisymmetric, one lateral model
-   serves pitch and yaw): pad set until the longitudinal liftoff time, then free-free.
+   serves pitch and yaw): pad set until the longitudinal liftoff time, then free-free. The
+   unsymmetric-release moment is rescaled from the static preload estimate to the solved
+   clamp force.
 4. Loads by mode acceleration (pseudostatic and dynamic parts kept; T96 Eqs 5-9) or mode
    displacement, per segment with that segment's LTMs, streamed into per-case extrema.
 
@@ -286,14 +295,20 @@ class LiftoffContext(ContextOutputs):
         ax = self.axial
         f_ax = self._physical_forces(ax, forcing.dofs["axial"], forcing.values["axial"], {})
         d0 = self._static_state(ax, f_ax)
-        # Held-down launches: the launcher connection is bilateral until the release.
-        release = forcing.events.get("release")
-        hold = None if release is None else np.asarray(release, dtype=float)
+        # Held-down launches: the launcher connection is bilateral until clamp_until; the
+        # holddown then keeps the clamp force it had there times its bleed (continuous).
+        hold = forcing.clamp_until
         res_ax = solve_liftoff(ax.sets["pad"], ax.sets["free"], ax.mass, ax.contact, f_ax,
-                               self.cfg.time.dt, d0=d0, switch="contact", hold_until=hold)
+                               self.cfg.time.dt, d0=d0, switch="contact", hold_until=hold,
+                               hold_release=None if hold is None else forcing.holddown_shape)
+        if res_ax.hold_force is not None:  # the kept holddown force is an applied force
+            values = f_ax.values.copy()
+            values[:, list(f_ax.dofs).index(ax.contact.dof), :] += res_ax.hold_force
+            f_ax = SparseForce(f_ax.dofs, values, f_ax.constant)
         t_lift = np.asarray(res_ax.liftoff_time, dtype=float)
         lat = self.lateral
-        planes = [self._physical_forces(lat, forcing.dofs[p], forcing.values[p],
+        lat_values = self._release_moments(forcing, res_ax)
+        planes = [self._physical_forces(lat, forcing.dofs[p], lat_values[p],
                                         LATERAL_DOF_MAP[p]) for p in PLANES]
         f_lat = SparseForce(planes[0].dofs, np.concatenate([f.values for f in planes]), None)
         d0_lat = self._static_state(lat, f_lat)
@@ -308,13 +323,28 @@ class LiftoffContext(ContextOutputs):
         frames.append(self._recover(ax, res_ax, f_ax, case_ids, "", histories))
         frames.append(self._recover(lat, res_lat, f_lat, case_ids * 2,
                                     [":pitch"] * n + [":yaw"] * n, histories))
-        if histories is not None:
+        if histories is not None:  # spring (clamp) + kept holddown + other mechanism forces
             launcher = [j for j, d in enumerate(f_ax.dofs) if d == ax.contact.dof]
             mechanism = f_ax.values[0, launcher[0]] if launcher else 0.0
             histories["launcher_force"] = res_ax.contact_force[0] + mechanism
         timings["recovery"] += time.perf_counter() - t1
         events = self._events(case_ids, forcing, res_ax)
         return frames, events
+
+    def _release_moments(self, forcing, res_ax) -> dict:
+        """Lateral input values per plane, the unsymmetric-release moment rescaled from the
+        static preload to the clamp tension the longitudinal solve found at the release."""
+        values = {p: forcing.values[p] for p in PLANES}
+        if not forcing.release_moment_unit or res_ax.release_force is None:
+            return values
+        tension = -np.asarray(res_ax.release_force, dtype=float).reshape(-1)
+        delta = np.where(np.isfinite(tension), tension - forcing.preload, 0.0)
+        for p in PLANES:
+            name, unit = forcing.release_moment_unit[p]
+            j = forcing.dofs[p].index(name)
+            values[p] = values[p].copy()
+            values[p][:, j, :] += delta[:, None] * unit
+        return values
 
     def _physical_forces(self, axm: AxisModels, dofs, values, dof_map) -> SparseForce:
         """Forces on the axis model's forced DOFs (``axm.forced_dofs`` order) plus gravity."""
@@ -518,6 +548,9 @@ def build_liftoff_context(cfg: CampaignConfig, fail_cases=()) -> LiftoffContext:
         raise ValueError("the campaign has no [engines]/[release] inputs")
     probe = make_batch(spec.with_vehicle_weight(1.0), [0]) if spec.vehicle_weight is None else None
     axial_dofs = tuple(probe.dofs["axial"]) if probe is not None else ()
+    launcher_dof = f"{vehicle_info(cfg.model.vehicle).launcher_node}:x"
+    if launcher_dof not in axial_dofs:  # the kept holddown force acts there
+        axial_dofs += (launcher_dof,)
     lateral_in = {p: tuple(probe.dofs[p]) for p in PLANES} if probe is not None else {}
     lateral_dofs = tuple(sorted({f"{d.split(':')[0]}:{LATERAL_DOF_MAP[p][d.split(':')[1]][0]}"
                                  for p in PLANES for d in lateral_in[p]

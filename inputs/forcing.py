@@ -4,13 +4,23 @@
 of a campaign file into a :class:`LiftoffSpec` (schema: ``docs/inputs.md``).
 :func:`make_case` / :func:`make_batch` draw the case parameters (:mod:`.sampling`) and build
 
-* ``axial``: thrust at the engine nodes (``"65:x"``) and the launcher mechanism force at the
-  launcher node (``"70:x"``), +x up, for the longitudinal model;
-* ``pitch`` / ``yaw``: misalignment lateral forces (``"65:y"`` / ``"65:z"``), differential-
-  thrust moments (``"65:rz"`` / ``"65:ry"``) at the engine nodes and the unsymmetric-release
-  moment at the launcher node, for the lateral model (axes in :mod:`.misalignment`),
+* ``axial``: thrust at the engine nodes (``"65:x"``) and the launcher mechanism forces other
+  than the holddown clamp at the launcher node (``"70:x"``), +x up, for the longitudinal
+  model;
+* ``pitch`` / ``yaw``: misalignment lateral forces at each engine's ``lateral_node`` (its
+  gimbal, ``"64:y"`` / ``"64:z"``), differential-thrust moments at each engine's
+  ``moment_node`` (the thrust structure, ``"57:rz"`` / ``"57:ry"``) and the unsymmetric-
+  release moment at the launcher node, for the lateral model (axes in :mod:`.misalignment`),
 
 all on one time grid ``t = k dt``, k = 0..round(duration/dt).
+
+Held-down releases: the holddown clamp force is not in ``axial``. The campaign keeps the
+launcher connection bilateral until ``clamp_until`` and from there applies the clamp force
+its solver finds at that instant times ``holddown_shape`` (continuous launcher force;
+:func:`mcloads.models.liftoff.solve_liftoff` ``hold_release``). ``preload`` is the static
+estimate of that clamp force; the unsymmetric-release moment is built with it and
+``release_moment_unit`` (the moment per unit clamp tension) lets the campaign rescale it to
+the solved clamp force.
 
 Gravity is **not** in these forces: inputs knows no masses. ``LiftoffSpec.gravity`` tells the
 campaign to apply ``m_i g`` from the model (and start from the static deflection, M12).
@@ -78,11 +88,22 @@ class CaseForcing:
     yaw: NodalForces
     parameters: dict
     events: dict
+    clamp_until: float | None = None
+    holddown_shape: np.ndarray | None = None
+    preload: float | None = None
 
 
 @dataclass(frozen=True)
 class BatchForcing:
-    """Forcing of several cases stacked: ``axial`` has shape (n_cases, n_dof, n_steps)."""
+    """Forcing of several cases stacked: ``axial`` has shape (n_cases, n_dof, n_steps).
+
+    Held-down releases also carry ``clamp_until`` (n_cases,) [s], the end of the bilateral
+    launcher connection; ``holddown_shape`` (n_cases, n_steps) or None, the fraction of the
+    clamp force at ``clamp_until`` the holddown keeps applying; ``preload`` (n_cases,), the
+    static estimate of that clamp tension [force]; and ``release_moment_unit``: plane ->
+    (dof name, (n_cases, n_steps)), the unsymmetric-release moment per unit clamp tension
+    (already in ``values`` times ``preload``).
+    """
 
     case_ids: np.ndarray
     t: np.ndarray
@@ -90,6 +111,10 @@ class BatchForcing:
     values: dict        # plane -> ndarray (n_cases, n_dof, n_steps)
     events: dict        # name -> ndarray (n_cases,)
     parameters: pd.DataFrame
+    clamp_until: np.ndarray | None = None
+    holddown_shape: np.ndarray | None = None
+    preload: np.ndarray | None = None
+    release_moment_unit: dict = field(default_factory=dict)
 
     def case(self, k: int) -> CaseForcing:
         """The k-th case of the batch (row k, not case id k)."""
@@ -100,7 +125,10 @@ class BatchForcing:
         params = {n: (v if isinstance(v, str) else float(v)) for n, v in row.items()
                   if n != "case_id"}
         return CaseForcing(int(self.case_ids[k]), planes["axial"], planes["pitch"],
-                           planes["yaw"], params, ev)
+                           planes["yaw"], params, ev,
+                           None if self.clamp_until is None else float(self.clamp_until[k]),
+                           None if self.holddown_shape is None else self.holddown_shape[k],
+                           None if self.preload is None else float(self.preload[k]))
 
 
 @dataclass(frozen=True)
@@ -130,7 +158,11 @@ class Engine:
     node : str
         Longitudinal-model node taking the thrust (e.g. ``"65"``).
     lateral_node : str
-        Lateral-model node taking misalignment force and moments (default ``node``).
+        Lateral-model node taking the misalignment lateral force: where the thrust line
+        crosses the axis, the gimbal for a gimballed engine (default ``node``).
+    moment_node : str
+        Lateral-model node taking the moment of the offset thrust (``arm``): where the
+        engines' couple enters the vehicle, the thrust structure (default ``lateral_node``).
     arm : float
         Lateral distance of the thrust line from the centerline [length].
     azimuth : float
@@ -146,6 +178,7 @@ class Engine:
     name: str
     node: str
     lateral_node: str
+    moment_node: str
     arm: float
     azimuth: float
     stagger: float
@@ -303,9 +336,9 @@ def make_batch(spec: LiftoffSpec, case_ids) -> BatchForcing:
         m_z, m_y = axial_force_moments(fx, y, z)
         axial.add(f"{e.node}:x", fx)
         pitch.add(f"{e.lateral_node}:y", s_y * thrust)
-        pitch.add(f"{e.lateral_node}:rz", m_z)
+        pitch.add(f"{e.moment_node}:rz", m_z)
         yaw.add(f"{e.lateral_node}:z", s_z * thrust)
-        yaw.add(f"{e.lateral_node}:ry", m_y)
+        yaw.add(f"{e.moment_node}:ry", m_y)
         total += fx
         t_full = np.maximum(t_full, full_thrust_time(t, thrust, steady,
                                                      spec.release.full_thrust_fraction))
@@ -315,20 +348,34 @@ def make_batch(spec: LiftoffSpec, case_ids) -> BatchForcing:
     unsym = rel.unsymmetric
     delay = _col(df, "release.unsymmetric.delay").astype(float) if unsym else 0.0
     hist = rel.method.realize(t, rvals, total, spec.vehicle_weight, t_full, delay)
-    axial.add(f"{rel.node}:x", hist.force)
+    # the clamp force itself is solved for (continuous at the release): only the other
+    # mechanism forces are applied here
+    axial.add(f"{rel.node}:x", hist.applied_force)
+    unit_moments = {}
     if unsym is not None:
+        # each arm holds half the clamp tension; the second lets go ``delay`` later
         y, z = engine_position(unsym.arm, unsym.azimuth)
-        half = -0.5 * np.asarray(hist.preload).reshape(-1, 1)
-        mz_a, my_a = axial_force_moments(half * hist.holddown, y, z)
-        mz_b, my_b = axial_force_moments(half * hist.holddown_delayed, -y, -z)
-        pitch.add(f"{rel.lateral_node}:rz", mz_a + mz_b)
-        yaw.add(f"{rel.lateral_node}:ry", my_a + my_b)
+        mz_a, my_a = axial_force_moments(-0.5 * hist.holddown, y, z)
+        mz_b, my_b = axial_force_moments(-0.5 * hist.holddown_delayed, -y, -z)
+        preload = np.asarray(hist.preload, dtype=float).reshape(-1, 1)
+        unit_moments = {"pitch": (f"{rel.lateral_node}:rz", np.broadcast_to(
+                            mz_a + mz_b, (ids.size, t.size)).copy()),
+                        "yaw": (f"{rel.lateral_node}:ry", np.broadcast_to(
+                            my_a + my_b, (ids.size, t.size)).copy())}
+        pitch.add(f"{rel.lateral_node}:rz", preload * unit_moments["pitch"][1])
+        yaw.add(f"{rel.lateral_node}:ry", preload * unit_moments["yaw"][1])
     events.update({k: np.broadcast_to(np.asarray(v, dtype=float).reshape(-1), (ids.size,))
                    for k, v in hist.events.items()})
     dofs, values = {}, {}
     for plane, acc in (("axial", axial), ("pitch", pitch), ("yaw", yaw)):
         dofs[plane], values[plane] = acc.stacked()
-    return BatchForcing(ids, t, dofs, values, events, df)
+    clamp = None if hist.clamp_until is None else \
+        np.broadcast_to(np.asarray(hist.clamp_until, dtype=float).reshape(-1), (ids.size,)).copy()
+    shape = None if hist.holddown_shape is None else \
+        np.broadcast_to(hist.holddown_shape, (ids.size, t.size)).copy()
+    preload = None if clamp is None else \
+        np.broadcast_to(np.asarray(hist.preload, dtype=float).reshape(-1), (ids.size,)).copy()
+    return BatchForcing(ids, t, dofs, values, events, df, clamp, shape, preload, unit_moments)
 
 
 def make_case(spec: LiftoffSpec, case_id: int) -> CaseForcing:
@@ -474,7 +521,7 @@ def _parse_engine(name, table, where, system, problems, model_nodes, base_dir, l
     if not isinstance(table, dict):
         problems.add(w, "a table", table)
         return None
-    used = {"node", "lateral_node", "start_delay", "buildup", "misalignment"}
+    used = {"node", "lateral_node", "moment_node", "start_delay", "buildup", "misalignment"}
     node = table.get("node")
     if node is None:
         problems.add(f"{w} node", "a node name", None, detail="missing key")
@@ -483,6 +530,9 @@ def _parse_engine(name, table, where, system, problems, model_nodes, base_dir, l
     lateral = table.get("lateral_node", node)
     if "lateral_node" in table:
         _check_node(lateral, f"{w} lateral_node", model_nodes, problems)
+    moment = table.get("moment_node", lateral)
+    if "moment_node" in table:
+        _check_node(moment, f"{w} moment_node", model_nodes, problems)
     arm = _suffixed(table, "arm", "length", system, w, problems, used, default=0.0)
     az = _suffixed(table, "azimuth", "angle", system, w, problems, used, default=0.0)
     stagger = _suffixed(table, "stagger", "time", system, w, problems, used, default=0.0)
@@ -497,7 +547,8 @@ def _parse_engine(name, table, where, system, problems, model_nodes, base_dir, l
                              f"{where}: [engines.{name}.misalignment]", system, problems)
     if buildup is None or delay is None:
         return None
-    return Engine(name, str(node), str(lateral), arm, az, stagger, buildup, delay, mis)
+    return Engine(name, str(node), str(lateral), str(moment), arm, az, stagger, buildup, delay,
+                  mis)
 
 
 def _parse_release(table, where, system, problems, model_nodes):

@@ -47,6 +47,18 @@ Switch location and transfer (per event)
 After a switch the reverse condition is ignored for ``min_dwell`` seconds (hysteresis
 against chatter on round-off); events shorter than a step are not resolved.
 
+Held-down launches (``hold_until``, ``hold_release``)
+-----------------------------------------------------
+Until ``hold_until`` the launcher connection is bilateral (the holddown clamps the vehicle
+on the pad set). At that instant the contact deflection is evaluated on an exact sub-step;
+if the spring is in tension the case switches to the free set there, and the holddown's
+force at that instant, ``F_r = -k x_c(t_hold)`` (tension, <= 0), is kept as an applied
+force ``F_r * hold_release(t)`` at the contact DOF (S66 Fig. 4.13: the holddown force
+bleeds off from the clamp force it had), so the launcher force is continuous at the
+release. Without ``hold_release`` the clamp force vanishes as a step (instantaneous
+release). If the spring is in compression at ``hold_until`` the holddown carries nothing
+(``F_r = 0``) and liftoff is the first later crossing.
+
 Performance: the recurrence is time-invariant, so in each round all cases on one set are
 solved in one batched call, each case's forcing shifted to a common start index. One round
 per switch of the case with the most switches; the sub-step root finds and transfers are a
@@ -273,6 +285,15 @@ class LiftoffResult:
         Launcher force on the vehicle ``-k x_c`` on the pad, 0 when free [force unit].
     events : list of Event
         All switches, sorted by case then time.
+    hold_force : ndarray, shape (*batch_shape, n_steps) or None
+        Held-down launches with ``hold_release``: the holddown force kept after the release,
+        ``F_r * hold_release`` on the grid steps after the release, 0 before [force unit]
+        (the launcher force on the vehicle is ``contact_force + hold_force`` plus any
+        mechanism force in the applied forcing). None without ``hold_release``.
+    release_force : ndarray, shape batch_shape or None
+        Holddown (clamp) force on the vehicle at ``hold_until``, ``F_r = -k x_c`` if the
+        spring is in tension there, else 0 [force unit]; NaN where the hold does not end
+        inside the record (or the case has none, ``-inf``). None without ``hold_until``.
     liftoff_time : ndarray, shape batch_shape
         First pad -> free switch time [s]; NaN if the case never left the pad.
     """
@@ -285,6 +306,8 @@ class LiftoffResult:
     active: np.ndarray
     contact_force: np.ndarray | None
     events: list
+    hold_force: np.ndarray | None = None
+    release_force: np.ndarray | None = None
     liftoff_time: np.ndarray = field(init=False)
 
     def __post_init__(self):
@@ -553,11 +576,15 @@ class _Case:
     t_switch: float = -np.inf
     done: bool = False
     n_liftoff: int = 0
+    hold: float = -np.inf  # end of the bilateral holddown [s]
+    hold_pending: bool = False  # the hold end is still ahead
+    release_force: float = np.nan  # clamp force at the hold end [force]
+    release_step: int = -1  # first grid step after the release (held force from here)
 
 
 def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, switch="contact",
                   switch_time=None, recontact=True, min_dwell=None,
-                  hold_until=None) -> LiftoffResult:
+                  hold_until=None, hold_release=None) -> LiftoffResult:
     """Liftoff transient switching between pad and free-free mode sets (S66 4.3.2, M14).
 
     Parameters
@@ -592,8 +619,17 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
     hold_until : float or ndarray, shape batch_shape, optional
         Held-down launches (``switch="contact"``): the launcher connection is bilateral
         (holddown arms) until this time [s], so the contact cannot open before it; at that
-        time the switch happens at once if the spring is already in tension, otherwise at
-        the first crossing after it. Default: no holddown (free launch).
+        time (located on an exact sub-step) the switch happens at once if the spring is in
+        tension, otherwise at the first crossing after it. Default: no holddown (free
+        launch). ``-inf``: no holddown for that case; ``inf``: never released.
+    hold_release : ndarray, shape (*batch_shape, n_steps), optional
+        With ``hold_until``: the fraction of the clamp force at the release instant that
+        the holddown keeps applying afterwards (e.g. the Fig. 4.13 bleed, 1 at the release).
+        The kept force is ``F_r`` at the release instant and ``F_r * hold_release[k]`` on
+        each later grid step (linear in between), at the contact DOF (with the opposite
+        force on ``ref_dof``); ``F_r = -k x_c(t_hold) <= 0`` is the spring's tension at the
+        release instant, so the launcher force is continuous there. Values at steps up to
+        the release are not used. Default: the clamp force vanishes at the release.
 
     Returns
     -------
@@ -624,9 +660,17 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
     q0 = np.array([pad.phi.T @ (mass @ x0[c]) for c in range(n_cases)]).reshape(n_cases, -1)
     qd0 = np.array([pad.phi.T @ (mass @ xd0[c]) for c in range(n_cases)]).reshape(n_cases, -1)
     hold = _hold_times(hold_until, batch, n_cases, switch)
+    shape = _hold_shape(hold_release, hold_until, batch, n_cases, n_steps)
+    if hold_until is not None:  # held forces are added per case: own arrays per set
+        xres = [x.copy() for x in xres]
     # The holddown acts as a dwell on the pad set that ends at the release time.
-    cases = [_Case(q=q0[c], qd=qd0[c], t_switch=hold[c] - min_dwell) for c in range(n_cases)]
-    ctx = _Context(sets, p, rows, mass, dt, n_steps, switch, t_rel, recontact, min_dwell, xres)
+    cases = [_Case(q=q0[c], qd=qd0[c], t_switch=hold[c] - min_dwell, hold=hold[c],
+                   hold_pending=bool(np.isfinite(hold[c]))) for c in range(n_cases)]
+    rdof = [0.0, 0.0]
+    if contact is not None and contact.residual is not None:
+        rdof = [float(contact.row(np.asarray(r, float)[:, None])[0]) for r in contact.residual]
+    ctx = _Context(sets, p, rows, mass, dt, n_steps, switch, t_rel, recontact, min_dwell, xres,
+                   None if contact is None else float(contact.k), shape, rdof)
     segments, events = [], []
     while not all(c.done for c in cases):
         for s in (0, 1):
@@ -643,12 +687,22 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
         if cforce is not None and g.set_name == "pad":
             cforce[g.case, g.start:g.stop] = -contact.k * (rows[0] @ g.d
                                                            + xres[0][g.case, g.start:g.stop])
+    hforce = None
+    if shape is not None:
+        hforce = np.zeros((n_cases, n_steps))
+        for i, c in enumerate(cases):
+            if c.release_step >= 0 and c.release_force != 0.0:
+                hforce[i, c.release_step:] = c.release_force * shape[i, c.release_step:]
+        hforce = hforce.reshape(batch + (n_steps,))
+    rforce = None
+    if hold_until is not None:
+        rforce = np.array([c.release_force for c in cases]).reshape(batch)
     return LiftoffResult(
         dt=float(dt), n_steps=n_steps, batch_shape=tuple(batch),
         sets={"pad": pad, "free": free}, segments=segments,
         active=active.reshape(batch + (n_steps,)),
         contact_force=None if cforce is None else cforce.reshape(batch + (n_steps,)),
-        events=events)
+        events=events, hold_force=hforce, release_force=rforce)
 
 
 def _hold_times(hold_until, batch, n_cases, switch):
@@ -664,6 +718,19 @@ def _hold_times(hold_until, batch, n_cases, switch):
     if np.any(np.isnan(t)):
         raise InputError("hold_until", "times [s] (-inf: no holddown, inf: never released)")
     return t
+
+
+def _hold_shape(hold_release, hold_until, batch, n_cases, n_steps):
+    if hold_release is None:
+        return None
+    if hold_until is None:
+        raise InputError("hold_release", "only with hold_until (a held-down launch)")
+    a = np.asarray(hold_release, float)
+    if a.shape != tuple(batch) + (n_steps,):
+        raise InputError("hold_release", f"shape {tuple(batch) + (n_steps,)}", a.shape)
+    if not np.all(np.isfinite(a)):
+        raise InputError("hold_release", "finite values")
+    return a.reshape(n_cases, n_steps)
 
 
 def _modal_forces(phi, f, fv, n_cases, n_steps):
@@ -707,6 +774,9 @@ class _Context:
     recontact: bool
     min_dwell: float
     xres: list  # residual contact deflection per set, (n_cases, n_steps) [length]
+    k: float | None = None  # launcher spring stiffness [force/length]
+    hold_shape: np.ndarray | None = None  # (n_cases, n_steps) held-force fraction
+    rdof: list = field(default_factory=lambda: [0.0, 0.0])  # residual row at the contact force
 
 
 def _contact_residuals(contact, f, fv, n_cases, n_steps):
@@ -742,6 +812,17 @@ def _advance_round(ctx, s, idx, cases, segments, events):
     eligible = cond & (j_ax >= 1) & (j_ax < n_valid[:, None]) & after_dwell
     has = eligible.any(axis=1)
     first = np.argmax(eligible, axis=1)
+    released = {}
+    if s == 0 and ctx.switch == "contact":
+        for n, i in enumerate(idx):
+            c = cases[i]
+            if not c.hold_pending:
+                continue
+            hit = _hold_end(ctx, int(i), c, d[n], v[n], n_valid[n])
+            if hit is not None:  # tension at the hold end: the release is the switch
+                j, located = hit
+                released[n] = located
+                has[n], first[n] = True, j
     for n, i in enumerate(idx):
         c = cases[i]
         stop = c.start + (first[n] if has[n] else n_valid[n])
@@ -755,7 +836,34 @@ def _advance_round(ctx, s, idx, cases, segments, events):
         xc_hi = None if ctx.rows[s] is None else float(ctx.rows[s] @ d[n, :, j]
                                                        + ctx.xres[s][i, min(stop, ctx.n_steps - 1)])
         _switch(ctx, s, int(i), c, stop, d[n, :, j - 1], v[n, :, j - 1], t_dwell[n],
-                bool(cond[n, j - 1]), xc_hi, events)
+                bool(cond[n, j - 1]), xc_hi, events, released.get(n))
+
+
+def _hold_end(ctx, case, c, d, v, n_valid):
+    """Evaluate the contact at the hold end of a pad case (segment arrays ``d``, ``v``).
+
+    Returns ``(j, (h, (q, qd)))`` (segment-relative step of the switch, its sub-step and
+    state) when the spring is in tension at the hold end, else None; records the clamp
+    force at the hold end in ``c.release_force``.
+    """
+    dt = ctx.dt
+    k_abs = max(int(np.ceil(c.hold / dt - ROOT_TOL)), c.start + 1)
+    j = k_abs - c.start
+    if j >= n_valid:  # the hold does not end inside the record
+        return None
+    c.hold_pending = False
+    h = float(np.clip(c.hold - (k_abs - 1) * dt, 0.0, dt))
+    mset, row = ctx.sets[0], ctx.rows[0]
+    p_lo, p_hi = ctx.p[0][case, :, k_abs - 1], ctx.p[0][case, :, k_abs]
+    q, qd = d[:, j - 1], v[:, j - 1]
+    qs, qds = _substep(mset, p_lo, p_lo + (p_hi - p_lo) * (h / dt), q, qd, h, dt)
+    r_lo = ctx.xres[0][case, k_abs - 1]
+    xc = float(row @ qs + r_lo + (ctx.xres[0][case, k_abs] - r_lo) * (h / dt))
+    if xc < 0.0:  # resting on the launcher: the holddown carries nothing
+        c.release_force = 0.0
+        return None
+    c.release_force = -ctx.k * xc  # the clamp's tension on the vehicle (<= 0)
+    return j, (h, (qs, qds))
 
 
 def _solve_shifted(ctx, s, idx, start, cases):
@@ -878,13 +986,28 @@ def _bracketed_newton(state, g, a, b, g_a, g_b, tol):
     return h, st  # pragma: no cover - bisection reaches tol in < 60 halvings
 
 
-def _switch(ctx, s, case, c, k, q, qd, t_dwell, cond_lo, xc_hi, events):
-    """Locate the switch in (k-1, k], transfer to the other set, land on step k."""
+def _switch(ctx, s, case, c, k, q, qd, t_dwell, cond_lo, xc_hi, events, located=None):
+    """Locate the switch in (k-1, k], transfer to the other set, land on step k.
+
+    ``located``: ``(h, (q, qd))`` of a release at the hold end (already located); the
+    holddown force kept after it (``ctx.hold_shape``) is added to the forcing from here.
+    """
     dt, o = ctx.dt, 1 - s
-    h, (qs, qds) = _locate(ctx, s, case, k, q, qd, t_dwell, cond_lo, xc_hi)
+    if located is None:
+        h, (qs, qds) = _locate(ctx, s, case, k, q, qd, t_dwell, cond_lo, xc_hi)
+    else:
+        h, (qs, qds) = located
     q_new, qd_new, res = _transfer(ctx, s, qs, qds)
     frac = h / dt
     p_o = ctx.p[o][case, :, k - 1] * (1 - frac) + ctx.p[o][case, :, k] * frac
+    if located is not None and ctx.hold_shape is not None and c.release_force != 0.0:
+        # the holddown force: F_r at the release instant, F_r * shape on the later steps
+        held = c.release_force * ctx.hold_shape[case, k:]
+        for s2 in (0, 1):
+            ctx.p[s2][case, :, k:] += ctx.rows[s2][:, None] * held[None, :]
+            ctx.xres[s2][case, k:] += ctx.rdof[s2] * held
+        p_o = p_o + ctx.rows[o] * c.release_force
+        c.release_step = k
     c.q, c.qd = _substep(ctx.sets[o], p_o, ctx.p[o][case, :, k], q_new, qd_new, dt - h, dt)
     t_s = (k - 1) * dt + h
     if o == 1:

@@ -72,29 +72,78 @@ def test_case_rebuilt_alone_equals_batch_and_larger_campaign(spec):
 def test_case_forces_physics(spec):
     c = make_case(spec, 5)
     p = c.parameters
-    assert c.axial.dof_names == ("65:x", "66:x", "70:x")
+    assert c.axial.dof_names == ("65:x", "53:x", "70:x")
     t = c.axial.t
     end = -1
     # steady thrust of the two boosters on node 65 (curve final value x amplitude scale)
     assert c.axial["65:x"][end] == pytest.approx(2 * 165_000.0, rel=0.02)
-    # sustainer misalignment: lateral force = T sin(pitch), T = axial / cos
+    # sustainer misalignment: lateral force = T sin(pitch), T = axial / cos, at its gimbal
     sy = np.sin(p["engines.sustainer.misalignment.pitch"])
     sz = np.sin(p["engines.sustainer.misalignment.yaw"])
-    tot = c.axial["66:x"] / np.sqrt(1 - sy**2 - sz**2)
-    np.testing.assert_allclose(c.pitch["66:y"], sy * tot, rtol=1e-12, atol=1e-9)
-    # controlled release: static at release start -> thrust + launcher force = weight
-    k = np.searchsorted(t, c.events["release"])
-    total = c.axial["65:x"][k] + c.axial["66:x"][k] + c.axial["70:x"][k]
-    assert total == pytest.approx(WEIGHT_LBF - p["release.arm_weight"], rel=1e-3)
+    tot = c.axial["53:x"] / np.sqrt(1 - sy**2 - sz**2)
+    np.testing.assert_allclose(c.pitch["52:y"], sy * tot, rtol=1e-12, atol=1e-9)
+    assert "53:y" not in c.pitch.dof_names
+    # controlled release: the clamp holds until motion start; its static estimate P makes
+    # thrust + the whole launcher force (70:x holds aux arm + rise-off - arm weight, the
+    # clamp is -P) equal the weight there: no net force before the vehicle moves (the old
+    # preload, thrust - weight, left the 3,000 lbf arm weight unbalanced)
+    assert c.clamp_until == pytest.approx(c.events["motion_start"])
+    assert c.events["motion_start"] == pytest.approx(c.events["release"]
+                                                     + p["release.motion_delay"])
+    k = int(np.searchsorted(t, c.events["motion_start"])) - 1  # last step before motion
+    thrust_m = np.interp(c.clamp_until, t, c.axial["65:x"] + c.axial["53:x"])
+    other = c.axial["70:x"][k]
+    assert other == pytest.approx(p["release.aux_arm_force"] + p["release.riseoff_force"]
+                                  - p["release.arm_weight"])
+    assert thrust_m + other - c.preload == pytest.approx(WEIGHT_LBF, rel=1e-12)
+    # the holddown keeps the clamp force until motion start, then bleeds it off
+    shape = c.holddown_shape
+    assert np.all(shape[t <= c.events["motion_start"] - spec.dt] == 1.0)
+    j = int(np.searchsorted(t, c.events["arm_disconnect"])) - 2
+    assert 0.0 < shape[j] < 0.1 and shape[-1] == 0.0
     assert c.axial["70:x"][-1] == 0.0
-    # boosters at +/-z: differential thrust moment in the yaw plane only
-    assert np.abs(c.pitch["65:rz"]).max() < 1e-6 * np.abs(c.yaw["65:ry"]).max()  # cos(90 deg) ~ 6e-17
+    # boosters at +/-z: differential thrust moment in the yaw plane only, at the thrust
+    # structure node (moment_node 57); the misalignment forces at the gimbal (64)
+    assert np.abs(c.pitch["57:rz"]).max() < 1e-6 * np.abs(c.yaw["57:ry"]).max()  # cos(90 deg) ~ 6e-17
+    assert "65:ry" not in c.yaw.dof_names and "64:ry" not in c.yaw.dof_names
+    assert np.abs(c.yaw["64:z"]).max() > 0
     # unsymmetric release: moment only while one arm still holds
     m = c.pitch["70:rz"]
     on = t[np.abs(m) > 0]
     if p["release.unsymmetric.delay"] > spec.dt:
-        assert on.min() >= c.events["motion_start"] - 1e-12
-        assert on.max() <= c.events["arm_disconnect"] + p["release.unsymmetric.delay"] + 1e-12
+        assert on.min() >= c.events["motion_start"] - spec.dt
+        assert on.max() <= c.events["arm_disconnect"] + p["release.unsymmetric.delay"] + spec.dt
+
+
+def test_engine_load_path_nodes(example):
+    """The misalignment force goes to ``lateral_node``, the offset-thrust moment to
+    ``moment_node`` (default ``lateral_node``, which defaults to ``node``)."""
+    t = _with(example, ("engines", "booster_1", "moment_node"), None)
+    t = _with(t, ("engines", "booster_1", "lateral_node"), None)
+    spec = parse_liftoff_spec(t, "liftoff.toml", IN_LBF_S, NODES, WEIGHT_LBF)
+    e1, e2 = spec.engines[0], spec.engines[1]
+    assert (e1.node, e1.lateral_node, e1.moment_node) == ("65", "65", "65")
+    assert (e2.node, e2.lateral_node, e2.moment_node) == ("65", "64", "57")
+    c = make_case(spec, 3)
+    # each booster's arm x axial thrust lands on its own moment node: booster_1 (+z) on
+    # 65, booster_2 (-z) on 57; M_y = +z F_x
+    assert c.yaw["65:ry"] == pytest.approx(36.0 * _engine_axial(spec, 0, c), rel=1e-12)
+    assert c.yaw["57:ry"] == pytest.approx(-36.0 * _engine_axial(spec, 1, c), rel=1e-12)
+    bad = _with(example, ("engines", "booster_1", "moment_node"), "999")
+    with pytest.raises(InputError, match=r"\[engines.booster_1\] moment_node: expected a node "
+                                         r"of the model .*found '999'"):
+        parse_liftoff_spec(bad, "liftoff.toml", IN_LBF_S, NODES, WEIGHT_LBF)
+
+
+def _engine_axial(spec, k, case):
+    """Axial thrust of engine k of a one-case forcing (thrust x misalignment cosine)."""
+    from mcloads.inputs.forcing import _direction, engine_thrust
+    from mcloads.inputs.sampling import draw_cases
+
+    df = draw_cases(spec.parameters, spec.plan, np.array([case.case_id]))
+    thrust, _, _ = engine_thrust(spec.engines[k], spec.time, df)
+    c_x, _, _ = _direction(spec.engines[k], df)
+    return (np.asarray(c_x) * thrust)[0]
 
 
 def test_engine_node_not_in_model_rejected(example):
@@ -143,7 +192,7 @@ def test_free_release_case(example):
     spec = parse_liftoff_spec(t, "liftoff.toml", IN_LBF_S, NODES, WEIGHT_LBF)
     c = make_case(spec, 0)
     assert not c.axial["70:x"].any()
-    total = c.axial["65:x"] + c.axial["66:x"]
+    total = c.axial["65:x"] + c.axial["53:x"]
     k = np.searchsorted(c.axial.t, c.events["liftoff_estimate"])
     assert total[k - 1] < WEIGHT_LBF <= total[k]
 

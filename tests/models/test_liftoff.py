@@ -422,3 +422,182 @@ def test_release_bad_input():
         lo.solve_instantaneous_release(FREE, np.ones(2), f, np.zeros(3), DT)
     with pytest.raises(ValueError, match="^d0:"):
         lo.solve_controlled_release(FREE, f, DT, d0=np.zeros(2))
+
+
+# -- held-down release: clamp until hold_until, then the clamp force kept and bled off ------
+
+T_HOLD = 0.4123457  # off-grid release instant [s]
+# thrust ramps to 1.4 W in 0.2 s and holds: the clamped vehicle rings on the launcher spring
+THRUST_HELD = np.interp(T_GRID, [0.0, 0.2, 1.0], [0.0, 1.4 * WEIGHT, 1.4 * WEIGHT])
+# kept fraction of the clamp force: linear bleed to 0.1 over 0.3 s, then a step to 0 (at an
+# off-grid time, as a sampled shape), Fig. 4.13-like
+HOLD_SHAPE = np.where(T_GRID < T_HOLD + 0.3,
+                      1.0 - 0.9 * np.clip((T_GRID - T_HOLD) / 0.3, 0.0, 1.0), 0.0)
+
+
+def held_release_reference(force, x0, t_hold, shape):
+    """Physical reference of a held-down release, independent of the modal solver.
+
+    Bilateral pad model until ``t_hold``; the clamp force there is taken from the
+    reference's own state, ``F_r = -k_L x3(t_hold)``; then the free model with ``F_r s(t)``
+    on m3, ``s`` = 1 at ``t_hold`` and ``shape`` on the later grid steps, linear between
+    (the definition of ``hold_release``), a terminal event if the gap closed.
+    """
+    n = 3
+    minv = np.linalg.inv(MASS)
+    k_pad, k_free = chain_stiffness(True), chain_stiffness(False)
+    c_pad, c_free = modal_damping(PAD, MASS), modal_damping(FREE, MASS)
+
+    def f_at(t):
+        return np.array([np.interp(t, T_GRID, fi) for fi in force])
+
+    def rhs_pad(t, y):
+        return np.concatenate([y[n:], minv @ (f_at(t) - c_pad @ y[n:] - k_pad @ y[:n])])
+
+    tol = dict(method="DOP853", rtol=1e-10, atol=1e-13, dense_output=True)
+    s1 = solve_ivp(rhs_pad, (0.0, t_hold), np.concatenate([x0, np.zeros(n)]), **tol)
+    y_h = s1.y[:, -1]
+    f_r = -KL * y_h[2]
+    k = int(np.ceil(t_hold / DT))
+    tt, ss = np.concatenate([[t_hold], T_GRID[k:]]), np.concatenate([[1.0], shape[k:]])
+
+    def rhs_free(t, y):
+        f = f_at(t)
+        f[2] += f_r * np.interp(t, tt, ss)
+        return np.concatenate([y[n:], minv @ (f - c_free @ y[n:] - k_free @ y[:n])])
+
+    def gap(t, y):
+        return y[2]
+
+    gap.terminal, gap.direction = True, -1
+    s2 = solve_ivp(rhs_free, (t_hold, T_GRID[-1]), y_h, events=gap, **tol)
+    assert s2.status == 0, "the reference vehicle came back onto the launcher"
+    pre = T_GRID <= t_hold
+    x = np.concatenate([s1.sol(T_GRID[pre]), s2.sol(T_GRID[~pre])], axis=1)
+    held = np.where(pre, 0.0, f_r * np.interp(T_GRID, tt, ss))
+    launcher = np.where(pre, -KL * x[2], held)
+    return x[:n], x[n:], f_r, launcher, held
+
+
+def test_held_release_keeps_the_clamp_force_and_matches_physical_reference():
+    f = chain_force(THRUST_HELD)
+    x0 = at_rest_on_pad(f)
+    res = lo.solve_liftoff(PAD, FREE, MASS, CONTACT, f, DT, x0, np.zeros(3),
+                           hold_until=T_HOLD, hold_release=HOLD_SHAPE)
+    x_ref, xd_ref, f_r_ref, launcher_ref, held_ref = held_release_reference(f, x0, T_HOLD,
+                                                                            HOLD_SHAPE)
+    (ev,) = res.events
+    assert ev.kind == "liftoff" and abs(ev.time - T_HOLD) < 1e-12
+    assert res.liftoff_time[()] == pytest.approx(T_HOLD, abs=1e-12)
+    # the clamp force at the release instant, against the reference's own state
+    assert res.release_force[()] == pytest.approx(f_r_ref, rel=1e-8)
+    # the test is not trivial: the ringing makes it differ from the static tension T - W
+    # by 3.1 % (the step a static preload would make)
+    assert abs(-res.release_force[()] / (0.4 * WEIGHT) - 1.0) > 0.02
+    # continuity at the release, independent of the free segment: the launcher force at
+    # t_hold- from an exact pad sub-step of the last pad step, vs the kept force at t_hold+
+    k, h = ev.step, T_HOLD - (ev.step - 1) * DT
+    pad_seg = res.segments[0]
+    p_pad = PAD.phi.T @ f
+    p_s = p_pad[:, k - 1] + (p_pad[:, k] - p_pad[:, k - 1]) * h / DT
+    d, _, _ = solve_uncoupled(PAD.omega_solve, PAD.zeta, np.stack([p_pad[:, k - 1], p_s], -1),
+                              h, pad_seg.d[:, -1], pad_seg.v[:, -1])
+    f_minus = -KL * (PAD.phi @ d[:, -1])[2]
+    assert abs(res.release_force[()] * 1.0 - f_minus) < 1e-12 * abs(f_minus)
+    # the launcher force history on the grid: spring on the pad, kept force when free
+    launcher = res.contact_force + res.hold_force
+    assert np.abs(launcher - launcher_ref).max() < 1e-8 * np.abs(launcher_ref).max()
+    assert np.abs(res.hold_force - held_ref).max() < 1e-8 * np.abs(held_ref).max()
+    # and the motion
+    x = lo.physical(res)
+    assert np.abs(x - x_ref).max() < 1e-6 * np.abs(x_ref).max()
+    assert np.abs(lo.physical(res, "v") - xd_ref).max() < 1e-6 * np.abs(xd_ref).max()
+    s, s_ref = K12 * (x[0] - x[1]), K12 * (x_ref[0] - x_ref[1])
+    assert peak_rel_error(s, s_ref) < 1e-6
+
+
+def test_hold_release_batch_equals_cases_one_by_one():
+    f = np.stack([chain_force(THRUST_HELD), chain_force(1.1 * THRUST_HELD)])
+    x0 = at_rest_on_pad(f)
+    hold = np.array([T_HOLD, 0.5])
+    shape = np.stack([HOLD_SHAPE, HOLD_SHAPE ** 2])
+    res = lo.solve_liftoff(PAD, FREE, MASS, CONTACT, f, DT, x0, np.zeros_like(x0),
+                           hold_until=hold, hold_release=shape)
+    for c in range(2):
+        one = lo.solve_liftoff(PAD, FREE, MASS, CONTACT, f[c], DT, x0[c], np.zeros(3),
+                               hold_until=hold[c], hold_release=shape[c])
+        np.testing.assert_allclose(lo.physical(res)[c], lo.physical(one), rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(res.hold_force[c], one.hold_force)
+        assert res.release_force[c] == one.release_force[()]
+
+
+def test_hold_end_in_compression_keeps_nothing_and_lifts_off_at_the_crossing():
+    # thrust reaches the weight at 0.2857 s, after the hold ends at 0.2 s: the holddown
+    # carries no tension at its end, the launch is a free one from there
+    f = chain_force(THRUST_LIFTOFF)
+    x0 = at_rest_on_pad(f)
+    res = lo.solve_liftoff(PAD, FREE, MASS, CONTACT, f, DT, x0, np.zeros(3),
+                           hold_until=0.2, hold_release=np.ones(N_STEPS))
+    _, _, _, ev_ref = chain_reference(f, x0)
+    assert res.release_force[()] == 0.0 and not res.hold_force.any()
+    assert abs(res.liftoff_time[()] - ev_ref[0][0]) < 1e-6 * DT
+
+
+def test_clamped_vehicle_does_not_move_before_motion_start():
+    """Controlled release (Fig. 4.13 composition) on the chain at steady thrust.
+
+    The held vehicle starts at rest; its centre of mass must not accelerate before motion
+    start (the old preload thrust - weight left the launcher-arm weight unbalanced:
+    -W_arm / M). Both routes: the campaign's (clamp until motion start, the clamp force
+    then kept and bled off) and S66's approximation (the whole history, static preload,
+    on the free-free modes).
+    """
+    from mcloads.inputs.release import ControlledRelease
+
+    thrust = np.full(N_STEPS, 1.3 * WEIGHT)
+    v = {"hold_time": 0.2, "motion_delay": 0.1, "aux_arm_duration": 0.102,
+         "riseoff_duration": 0.164, "arm_disconnect": 0.6, "arm_weight_duration": 1.0,
+         "aux_arm_force": 0.02 * WEIGHT, "riseoff_force": 0.008 * WEIGHT,
+         "arm_weight": 0.01 * WEIGHT, "residual_fraction": 0.05}
+    h = ControlledRelease({}).realize(T_GRID, {k: np.array([x]) for k, x in v.items()},
+                                      thrust, WEIGHT, np.array([0.0]))
+    t_m = h.clamp_until[0]
+    assert t_m == pytest.approx(0.3)
+    before = T_GRID < t_m - DT
+    m_tot = M3.sum()
+
+    def a_cg(x_acc):
+        return (M3 @ x_acc) / m_tot
+
+    # campaign route
+    f = chain_force(thrust)
+    f[2] += h.other_force[0]
+    x0 = at_rest_on_pad(f)
+    res = lo.solve_liftoff(PAD, FREE, MASS, CONTACT, f, DT, x0, np.zeros(3),
+                           hold_until=t_m, hold_release=h.holddown_shape[0])
+    acc = a_cg(lo.physical(res, "a"))
+    assert np.abs(acc[before]).max() < 1e-9 * G
+    assert res.liftoff_time[()] == pytest.approx(t_m, abs=1e-12)
+    # the clamp force at motion start is the static tension (at rest): the static preload
+    assert -res.release_force[()] == pytest.approx(h.preload[0], rel=1e-9)
+    # after motion start the rigid acceleration is the net force: grows with the bleed
+    k = res.events[0].step
+    net = thrust[k] - WEIGHT + h.other_force[0][k] + res.hold_force[k]
+    assert acc[k] == pytest.approx(net / m_tot, rel=1e-9)
+    assert acc[k + 50] > 0.0
+    # S66 route: the whole Fig. 4.13 history on the free modes from the release
+    g = chain_force(thrust)
+    g[2] += h.force[0]
+    d, _, a = lo.solve_controlled_release(FREE, g, DT)
+    acc = a_cg(FREE.phi @ a)
+    assert np.abs(acc[before]).max() < 1e-9 * G
+    assert np.abs(acc[before]).max() < 1e-6 * v["arm_weight"] / m_tot  # the old error
+
+
+def test_hold_release_bad_input():
+    f = chain_force(THRUST_HELD)
+    with pytest.raises(ValueError, match="^hold_release:"):
+        lo.solve_liftoff(PAD, FREE, MASS, CONTACT, f, DT, hold_release=HOLD_SHAPE)
+    with pytest.raises(ValueError, match="^hold_release:"):
+        lo.solve_liftoff(PAD, FREE, MASS, CONTACT, f, DT, hold_until=T_HOLD,
+                         hold_release=HOLD_SHAPE[:-1])
