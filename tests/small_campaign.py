@@ -19,7 +19,8 @@ VENV_BIN = Path(sys.executable).parent
 
 def small_campaign_text(cases: int = SMALL_CASES, batch_size: int = SMALL_BATCH) -> str:
     src = files("mcloads.campaign").joinpath("examples/liftoff.toml").read_text()
-    src = src.replace('duration = "2.2 s"', 'duration = "1.2 s"')
+    src, n = re.subn(r'^duration = "[^"]*"', 'duration = "1.2 s"', src, flags=re.M)
+    assert n == 1
     src, n = re.subn(r'hold_time = \{[^\n]*\}',
                      'hold_time = { dist = "triangular", lower = 0.02, mode = 0.05, '
                      'upper = 0.08, unit = "s" }', src)
