@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -69,6 +70,66 @@ EXTREMA_BYTES_PER_ROW = 48
 """Memory of one extrema row (case id, four floats and the item), for the cases estimate."""
 
 
+DAMPING_DEFAULT_KEY = "default"
+"""Key of ``[model] damping = { default = ..., <class> = ... }`` for the unclassed modes."""
+
+
+@dataclass(frozen=True)
+class DampingConfig:
+    """``[model] damping``: modal damping per mode class [fraction of critical].
+
+    ``damping = 0.01`` (one value for every elastic mode) or ``damping = { default = 0.01,
+    slosh = 0.0002 }``: a mode whose kinetic energy lies mostly (> 50 %) in the nodes of a
+    class takes that class's value (:func:`mcloads.models.modes.classify_modes`), every
+    other elastic mode ``default``; rigid-body modes 0. Classes: ``"slosh"`` (the node
+    groups with "slosh" in their names, together) and the vehicle's node groups
+    (``VehicleInfo.node_groups``); a group is more specific than ``"slosh"``.
+
+    Attributes
+    ----------
+    default : float
+        Damping of the elastic modes in no listed class [-].
+    classes : tuple of (str, float)
+        ``(class, damping)`` pairs, in the file's order [-].
+    """
+
+    default: float = 0.01
+    classes: tuple = ()
+
+    @property
+    def by_class(self) -> dict:
+        return dict(self.classes)
+
+    def resolve(self, model, default: float | None = None) -> tuple:
+        """Per-mode damping of ``model`` and its source per mode (see :meth:`apply`)."""
+        from mcloads.models.modes import class_damping
+
+        return class_damping(model, self.default if default is None else default,
+                             self.by_class)
+
+    def apply(self, model, default: float | None = None, default_label: str | None = None):
+        """``model`` with this damping, and where each mode's value came from.
+
+        ``default``: replaces :attr:`default` (ground winds: ``[ground_winds] damping``),
+        with ``default_label`` naming it. The returned model carries
+        ``damping_source`` (tuple of str per mode: ``"rigid"``, ``"default"`` or the class),
+        which the campaign's mode tables record (:mod:`mcloads.campaign.modeltables`).
+        """
+        z, labels = self.resolve(model, default)
+        if default_label is not None:
+            labels = [default_label if c == "default" else c for c in labels]
+        return with_damping_source(model.with_damping(z), labels)
+
+
+def with_damping_source(model, labels):
+    """``model`` tagged with ``damping_source`` (one label per mode, for the mode tables)."""
+    labels = tuple(str(c) for c in labels)
+    if len(labels) != model.n_modes:
+        raise ValueError(f"{len(labels)} damping labels for {model.n_modes} modes")
+    object.__setattr__(model, "damping_source", labels)  # not a field: metadata only
+    return model
+
+
 @dataclass(frozen=True)
 class ModelConfig:
     """Structural model choice.
@@ -79,14 +140,14 @@ class ModelConfig:
         Library name (``mcloads model list``).
     lateral_modes, longitudinal_modes : int
         Modes retained per axis (rigid-body modes included).
-    damping : float
-        Modal damping, fraction of critical, for every elastic mode [-].
+    damping : DampingConfig
+        Modal damping, fraction of critical, per mode class; rigid modes 0 [-].
     """
 
     vehicle: str = "atlas-centaur-surveyor"
     lateral_modes: int = 15
     longitudinal_modes: int = 15
-    damping: float = 0.01
+    damping: DampingConfig = DampingConfig()
 
 
 @dataclass(frozen=True)
@@ -451,14 +512,99 @@ def _model(t: Table) -> ModelConfig:
     d = ModelConfig()
     from mcloads.models.library import list_vehicles
 
+    vehicle = t.string("vehicle", d.vehicle, choices=list_vehicles())
     out = ModelConfig(
-        vehicle=t.string("vehicle", d.vehicle, choices=list_vehicles()),
+        vehicle=vehicle,
         lateral_modes=t.integer("lateral_modes", d.lateral_modes, minimum=1),
         longitudinal_modes=t.integer("longitudinal_modes", d.longitudinal_modes, minimum=1),
-        damping=t.number("damping", d.damping, minimum=0.0, maximum=1.0),
+        damping=_damping(t, vehicle if vehicle in list_vehicles() else None),
     )
     t.finish()
     return out
+
+
+DAMPING_EXPECTED = "a fraction of critical damping >= 0 and < 1"
+
+
+def damping_classes(vehicle: str) -> tuple:
+    """The mode classes ``[model] damping`` may name for library ``vehicle``."""
+    from mcloads.models.library import vehicle_info
+    from mcloads.models.modes import class_names
+
+    return class_names(vehicle_info(vehicle).node_groups)
+
+
+def _damping(t: Table, vehicle: str | None) -> DampingConfig:
+    """``[model] damping``: a number or ``{ default = ..., <class> = ... }`` (docs/config.md).
+
+    ``vehicle`` None (an unknown vehicle, reported already): class names are not checked.
+    """
+    d = ModelConfig().damping
+    where = t.key_where("damping")
+    value = t.raw("damping", None)
+    problems = t.problems
+
+    def fraction(at, v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            problems.add(InputError(at, DAMPING_EXPECTED, v))
+            return None
+        if not 0.0 <= v < 1.0:
+            problems.add(InputError(at, DAMPING_EXPECTED, v))
+            return None
+        return float(v)
+
+    if value is None:
+        return d
+    if not isinstance(value, dict):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            problems.add(InputError(where, f"{DAMPING_EXPECTED} (every elastic mode), or a "
+                                    "table { default = <fraction>, <mode class> = <fraction>"
+                                    ", ... }", value))
+            return d
+        z = fraction(where, value)
+        return d if z is None else DampingConfig(default=z)
+    valid = damping_classes(vehicle) if vehicle is not None else None
+    keys = f"{DAMPING_DEFAULT_KEY!r} and mode classes" + (
+        f" of vehicle {vehicle!r}: " + ", ".join(map(repr, valid)) if valid is not None else "")
+    default, classes = d.default, []
+    if DAMPING_DEFAULT_KEY not in value:
+        problems.add(InputError(f"{where}.{DAMPING_DEFAULT_KEY}", "this key (required in a "
+                                "damping table: the damping of the modes in no listed "
+                                "class)", None, detail="missing"))
+    for key, v in value.items():
+        at = f"{where}.{key}" if _plain_key(key) else f"{where}.{json.dumps(key)}"
+        if key != DAMPING_DEFAULT_KEY and valid is not None and key not in valid:
+            close = _close_names(key, valid)
+            problems.add(InputError(at, f"keys {keys}", key, detail="unknown key" + (
+                f"; did you mean {' or '.join(map(repr, close))}?" if close else "")))
+            continue
+        z = fraction(at, v)
+        if z is None:
+            continue
+        if key == DAMPING_DEFAULT_KEY:
+            default = z
+        else:
+            classes.append((key, z))
+    return DampingConfig(default=default, classes=tuple(classes))
+
+
+def _close_names(key: str, valid) -> list:
+    """Up to 3 of ``valid`` that ``key`` probably meant: same letters in another case, a
+    part of one name (``"LH2"``), or a close spelling."""
+    import difflib
+
+    low = {v.lower(): v for v in valid}
+    k = str(key).lower().replace("_", " ").strip()
+    if k in low:
+        return [low[k]]
+    part = [v for lv, v in low.items() if k and (k in lv.split() or lv.startswith(k))]
+    if 0 < len(part) <= 3:
+        return part
+    return [low[c] for c in difflib.get_close_matches(k, list(low), n=2, cutoff=0.6)]
+
+
+def _plain_key(key: str) -> bool:
+    return bool(key) and all(c.isalnum() or c in "-_" for c in key)
 
 
 def _time(t: Table) -> TimeConfig:

@@ -44,7 +44,7 @@ from mcloads.models.library import load_vehicle
 from mcloads.models.library.atlas_centaur_surveyor import flight_damping
 from mcloads.models.transient import solve_uncoupled
 
-from .config import CampaignConfig
+from .config import CampaignConfig, with_damping_source
 from .contexts import ContextOutputs
 from .dispatch import BatchOutput
 from .pipeline import QUANTITY_UNIT, _failure, _monitor_for_axis, interface_items
@@ -80,9 +80,12 @@ class FlightModel:
 def build_flight_model(cfg: CampaignConfig, spec) -> FlightModel:
     n_modes = cfg.model.lateral_modes
     model = load_vehicle(cfg.model.vehicle, axis="lateral", condition="flight", n_modes=n_modes)
-    damping = (flight_damping(model.n_modes, model.rigid) if spec.modal_damping == "table_5_3"
-               else cfg.model.damping)
-    model = model.with_damping(damping)
+    if spec.modal_damping == "table_5_3":  # S66 Table 5.3 per elastic mode, in order
+        model = with_damping_source(
+            model.with_damping(flight_damping(model.n_modes, model.rigid)),
+            ["rigid" if r else "S66 Table 5.3" for r in model.rigid])
+    else:  # [model] damping per mode class
+        model = cfg.model.damping.apply(model)
     nodes = tuple(spec.aero.nodes) + tuple(spec.control.nodes)
     forced = tuple(f"{n}:y" for n in nodes)
     rows = np.array([model.dof_index(n, "y") for n in nodes])

@@ -1,7 +1,8 @@
 """Ground winds on the pad, one batch of cases: draw -> drag, vortex, gust -> loads.
 
 :func:`build_context` builds the lateral pad model (with the ground-wind damping of
-``[ground_winds] damping``, S66 3.3.2: about 0.5 % critical), the aerodynamic geometry and
+``[ground_winds] damping``, S66 3.3.2: about 0.5 % critical, in place of the ``default`` of
+``[model] damping``, whose mode classes keep their values), the aerodynamic geometry and
 the recovery matrices once; :meth:`GroundWindContext.run_batch` computes, per case (all
 frequency-domain, steady state; no time integration):
 
@@ -199,7 +200,8 @@ class GroundWindContext(ContextOutputs):
         campaign's ``[time]`` grid) show ``X:drag`` (steady, no gust realisation),
         ``X:lift`` (``Re(l e^(i 2 pi f_s t))``) and their ``X:pitch`` / ``X:yaw``
         projections for the load items ``X`` named in ``[outputs] histories`` (any suffix;
-        the launcher base moment when none); the extrema are the campaign's.
+        every load item when the list is empty; ``mcloads rerun`` then keeps the listed
+        columns only, as for every event); the extrema are the campaign's.
         """
         cid = int(case_id)
         inp = self.case_inputs([cid])
@@ -209,7 +211,7 @@ class GroundWindContext(ContextOutputs):
         drag = np.repeat(res["steady"][0][:, None], t.size, axis=1)
         psi = float(inp["direction"][0])
         cols = {"t": t}
-        keep = {h.rsplit(":", 1)[0] for h in self.cfg.outputs.histories} or {BASE_MOMENT_ITEM}
+        keep = {h.rsplit(":", 1)[0] for h in self.cfg.outputs.histories} or set(self.load_items)
         for j, b in enumerate(self.load_items):
             if b not in keep:
                 continue
@@ -276,8 +278,12 @@ def build_context(cfg: CampaignConfig, fail_cases=()) -> GroundWindContext:
     spec = cfg.inputs
     if spec is None:
         raise ValueError("the campaign has no [ground_winds] inputs")
-    model = load_vehicle(cfg.model.vehicle, axis="lateral", condition="pad",
-                         n_modes=cfg.model.lateral_modes, damping=spec.damping)
+    # [ground_winds] damping (S66 3.3.2) takes the place of [model] damping's default; its
+    # mode classes (slosh, node groups) keep their values
+    model = cfg.model.damping.apply(
+        load_vehicle(cfg.model.vehicle, axis="lateral", condition="pad",
+                     n_modes=cfg.model.lateral_modes),
+        default=spec.damping, default_label="[ground_winds] damping")
     geom = geometry_for(model, spec)
     y = np.array([model.dof_index(n, "y") for n in spec.nodes], dtype=int)
     items = _load_items(model, cfg.outputs.monitor)

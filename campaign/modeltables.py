@@ -4,7 +4,11 @@ For each model used (``lateral-pad``, ``lateral-free``, ``longitudinal-pad``, ..
 
 ``<name>-modes.parquet``
     mode, frequency_hz, generalized_mass (shapes scaled to unit maximum translation, the
-    S66 convention), rigid, damping, description.
+    S66 convention), rigid, description, damping (the fraction of critical the campaign
+    used), damping_source (where that value came from: ``rigid``, ``default``, a
+    ``[model] damping`` class such as ``slosh``, ``S66 Table 5.3``, ``[ground_winds]
+    damping``; empty for a model not tagged), slosh_share (share of the mode's kinetic
+    energy in the slosh masses; above 0.5 the mode is in the ``slosh`` class).
 ``<name>-shapes.parquet``
     long table: mode, node, station [length unit], dof, value (mass-normalised shape).
 """
@@ -16,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from mcloads.models.modes import SLOSH_CLASS, class_energy_shares
 from mcloads.models.units import get_system
 
 from .store import write_table
@@ -46,6 +51,10 @@ def write_model_tables(folder: Path, models: dict) -> None:
         system = get_system(model.units)
         table = model.mode_table().copy()
         table["damping"] = np.asarray(model.damping, dtype=float)
+        source = getattr(model, "damping_source", None)
+        table["damping_source"] = list(source) if source is not None else [""] * model.n_modes
+        shares = class_energy_shares(model)
+        table["slosh_share"] = shares.get(SLOSH_CLASS, np.zeros(model.n_modes))
         meta = {"model": model.name, "axis": model.axis, "condition": model.condition,
                 "units": model.units, "notes": getattr(model, "notes", ""),
                 "generalized_mass_unit": system.label("mass"),

@@ -153,10 +153,11 @@ def _select_items(model, monitor) -> tuple[tuple, tuple]:
 def build_axis(cfg: CampaignConfig, axis: str, forced_dofs: tuple) -> AxisModels:
     n_modes = cfg.model.lateral_modes if axis == "lateral" else cfg.model.longitudinal_modes
     vehicle = cfg.model.vehicle
-    pad = load_vehicle(vehicle, axis=axis, condition="pad", n_modes=n_modes,
-                       damping=cfg.model.damping)
-    free = load_vehicle(vehicle, axis=axis, condition="free", n_modes=n_modes,
-                        damping=cfg.model.damping)
+    # [model] damping per mode class (slosh modes their own value), rigid modes 0
+    pad = cfg.model.damping.apply(load_vehicle(vehicle, axis=axis, condition="pad",
+                                               n_modes=n_modes))
+    free = cfg.model.damping.apply(load_vehicle(vehicle, axis=axis, condition="free",
+                                                n_modes=n_modes))
     sets = {"pad": ModeSet.from_model(pad, "pad"), "free": ModeSet.from_model(free, "free")}
     mass = np.asarray(pad.mass)
     monitor = _monitor_for_axis(cfg.outputs.monitor, axis)

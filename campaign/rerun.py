@@ -3,9 +3,12 @@
 The case is rebuilt from the campaign record ``DIR/campaign.toml`` (the resolved config),
 so it needs nothing but the directory. Its extrema are recomputed exactly as in the
 campaign and compared with the stored ones; the histories go to
-``DIR/histories/case-NNNNNN.parquet``: ``t`` [s], ``thrust:<engine>``, ``launcher_force``
-and every recovered item, with units (``mcloads.units``) and the case's event times
-(``mcloads.events``) in the schema metadata.
+``DIR/histories/case-NNNNNN.parquet``: ``t`` [s], the case's other non-item columns
+(liftoff: ``thrust:<engine>``, ``launcher_force``; flight winds: ``alpha:<plane>``,
+``wind:<plane>``, ...) and the output items of ``[outputs] histories`` (each item's column
+and its parts' columns ``<item>:...``), every recovered item when that list is empty;
+with units (``mcloads.units``) and the case's event times (``mcloads.events``) in the
+schema metadata. The rule is the same for every event.
 """
 
 from __future__ import annotations
@@ -42,9 +45,15 @@ class RerunResult:
     n_items: int
     max_abs_difference: float   # vs the stored extrema (0 when bitwise equal)
     stored: bool                # the campaign had extrema for this case
+    no_history: tuple = ()      # [outputs] histories items without a time history
 
     def lines(self) -> list[str]:
-        out = [f"mcloads: case {self.case_id}: histories of {self.n_items} items in {self.path}"]
+        items = f"{self.n_items} item" + ("" if self.n_items == 1 else "s")
+        out = [f"mcloads: case {self.case_id}: histories of {items} in {self.path}"]
+        if self.no_history:
+            out.append(f"mcloads: case {self.case_id}: no time history for "
+                       f"{', '.join(self.no_history)} of [outputs] histories (only their "
+                       "extrema are computed: parts, combined resultants)")
         if self.stored:
             verdict = ("identical to" if self.max_abs_difference == 0.0
                        else f"differ by up to {self.max_abs_difference:.3g} from")
@@ -68,8 +77,9 @@ def rerun_case(out_dir: Path, case_id: int, context=None) -> RerunResult:
         context = build_campaign_context(cfg)
     with blas_threads(1):  # as the campaign's workers ran
         hist, ext, events = context.run_case_histories(int(case_id))
-    units = {"t": "s"}
     item_units = context.extrema_units()
+    hist, no_history = select_histories(hist, item_units, cfg.outputs.histories)
+    units = {"t": "s"}
     force = cfg.system.label("force")
     for col in hist.columns:
         if col.startswith("thrust:") or col == "launcher_force":
@@ -87,7 +97,42 @@ def rerun_case(out_dir: Path, case_id: int, context=None) -> RerunResult:
         a = stored.set_index("item")[["max", "min", "t_max", "t_min"]]
         b = ext.set_index("item")[["max", "min", "t_max", "t_min"]].reindex(a.index)
         diff = float(np.nanmax(np.abs(a.to_numpy() - b.to_numpy()))) if len(a) else 0.0
-    return RerunResult(int(case_id), path, len(hist.columns) - 1, diff, bool(len(stored)))
+    n_items = sum(1 for c in hist.columns if _is_item_column(c, item_units))
+    return RerunResult(int(case_id), path, n_items, diff, bool(len(stored)), no_history)
+
+
+def _is_item_column(col: str, item_units) -> bool:
+    """A history column of an output item (an item, or a part of one: ``<item>:...``)."""
+    return col in item_units or any(col.startswith(f"{i}:") for i in _prefixes(col)
+                                    if i in item_units)
+
+
+def _prefixes(col: str):
+    parts = col.split(":")
+    return (":".join(parts[:k]) for k in range(1, len(parts)))
+
+
+def select_histories(hist: pd.DataFrame, item_units, histories) -> tuple:
+    """The columns of a case's histories that ``[outputs] histories`` keeps.
+
+    Non-item columns (``t``, liftoff ``thrust:<engine>`` and ``launcher_force``, the flight
+    state of a flight-winds case) are always kept. Item columns are kept when ``histories``
+    is empty, else only those of the listed items: the item's own column and its parts'
+    (``<item>:<part>``). Returns ``(frame, listed items with no column)``.
+    """
+    if not histories:
+        return hist, ()
+    listed = set(histories)
+
+    def keep(col):
+        if not _is_item_column(col, item_units):
+            return True
+        return col in listed or any(p in listed for p in _prefixes(col))
+
+    cols = [c for c in hist.columns if keep(c)]
+    missing = tuple(h for h in histories
+                    if h not in hist.columns and not any(c.startswith(f"{h}:") for c in cols))
+    return hist[cols], missing
 
 
 def governing_cases(out_dir: Path, top: int = 3) -> list[int]:

@@ -30,6 +30,7 @@ for the holddown preload of held-down releases and the free-liftoff estimate.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -41,11 +42,11 @@ from mcloads.inputs.distributions import (LABEL, Constant, Problems, check_keys,
 from mcloads.inputs.misalignment import (MisalignmentSpec, axial_force_moments,
                                          engine_position, misalignment_direction,
                                          parse_misalignment)
-from mcloads.inputs.release import parse_release_method, release_keys
+from mcloads.inputs.release import RELEASE_METHODS, parse_release_method, release_keys
 from mcloads.inputs.sampling import SamplingPlan, check_plan, draw_cases, parse_sampling_plan
 from mcloads.inputs.thrust import (ThrustLibrary, default_library, full_thrust_time,
                                    load_library, parametric_buildup)
-from mcloads.models.errors import InputError
+from mcloads.models.errors import InputError, InputErrors
 from mcloads.models.units import UNITS, UnitSystem, to_system
 
 
@@ -472,10 +473,18 @@ def _parse_params(table, schema, where, system, problems):
 
 
 def _parse_buildup(table, where, system, problems, base_dir, libraries):
+    if table is None:
+        problems.add(where, "a table with model = 'parametric' | 'curve'", None,
+                     detail="missing key")
+        return None
     if not isinstance(table, dict):
         problems.add(where, "a table with model = 'parametric' | 'curve'", table)
         return None
     model = table.get("model")
+    if model is None:
+        problems.add(f"{where} model", "one of ['curve', 'parametric']", None,
+                     detail="missing key")
+        return None
     if model == "parametric":
         check_keys(table, {"model", *_BUILDUP}, where, problems)
         return ParametricBuildup(_parse_params(table, _BUILDUP, where, system, problems))
@@ -488,9 +497,14 @@ def _parse_buildup(table, where, system, problems, base_dir, libraries):
         problems.add(f"{where} library", "'default' or a folder of curve CSVs", lib_name)
         return None
     if lib_name not in libraries:
-        libraries[lib_name] = problems.capture(
-            default_library if lib_name == "default" else
-            (lambda s: load_library(Path(base_dir) / lib_name, s)), system)
+        try:
+            libraries[lib_name] = (default_library(system) if lib_name == "default" else
+                                   load_library(os.path.abspath(Path(base_dir) / lib_name),
+                                                system))
+        except InputError as err:  # each problem of the library, prefixed with this key
+            libraries[lib_name] = None
+            for e in (err.errors if isinstance(err, InputErrors) else [err]):
+                problems.errors.append(_prefixed(e, f"{where} library"))
     lib = libraries[lib_name]
     params = _parse_params(table, _CURVE, where, system, problems)
     if lib is None or "curve" not in params:
@@ -503,6 +517,15 @@ def _parse_buildup(table, where, system, problems, base_dir, libraries):
                      f"{list(lib.names)}", missing)
         return None
     return CurveBuildup(params, lib)
+
+
+def _prefixed(err: InputError, where: str) -> InputError:
+    """``err`` (a problem inside a file the config names) placed under the config key:
+    ``"x.toml: [engines.e.buildup] library: /abs/c1.csv line 4: expected ..."``."""
+    out = InputError.__new__(InputError)
+    ValueError.__init__(out, f"{where}: {err}")
+    out.where, out.expected, out.found = f"{where}: {err.where}", err.expected, err.found
+    return out
 
 
 def _check_node(node, where, model_nodes, problems):
@@ -558,9 +581,7 @@ def _parse_release(table, where, system, problems, model_nodes):
                      table)
         return None
     method = parse_release_method(table, w, system, problems)
-    used = {"method", "node", "lateral_node", "full_thrust_fraction", "unsymmetric",
-            *release_keys(table.get("method"))}
-    _unknown(table, used, w, problems)
+    _release_keys(table, w, problems)
     node = table.get("node", "70")
     _check_node(node, f"{w} node", model_nodes, problems)
     lateral = table.get("lateral_node", node)
@@ -580,7 +601,7 @@ def _parse_release(table, where, system, problems, model_nodes):
         uw = f"{where}: [release.unsymmetric]"
         ut = table["unsymmetric"]
         if table.get("method") == "free":
-            problems.add(f"{w} unsymmetric", "no unsymmetric release for method 'free'", ut)
+            pass  # reported by _release_keys: a key of the held-down methods
         elif not isinstance(ut, dict):
             problems.add(uw, "a table {arm_<unit>, azimuth_deg, delay}", ut)
         else:
@@ -588,8 +609,13 @@ def _parse_release(table, where, system, problems, model_nodes):
             arm = _suffixed(ut, "arm", "length", system, uw, problems, uused)
             az = _suffixed(ut, "azimuth", "angle", system, uw, problems, uused, default=0.0)
             _unknown(ut, uused, uw, problems)
-            d = problems.capture(parse_distribution, ut.get("delay"),
-                                 f"{where}: [release.unsymmetric.delay]", system, "time")
+            if "delay" not in ut:
+                problems.add(f"{uw} delay", "a random variable (time): how much later the "
+                             "second arm lets go", None, detail="missing key")
+                d = None
+            else:
+                d = problems.capture(parse_distribution, ut["delay"],
+                                     f"{where}: [release.unsymmetric.delay]", system, "time")
             if d is not None:
                 err = _check_support(d, f"{where}: [release.unsymmetric.delay]", 0.0, None)
                 if err is not None:
@@ -600,6 +626,42 @@ def _parse_release(table, where, system, problems, model_nodes):
         return None
     return ReleaseSpec(method, str(node), str(lateral), float(frac) if is_number(frac) else 0.95,
                        unsym)
+
+
+_RELEASE_COMMON = ("method", "node", "lateral_node", "full_thrust_fraction")
+
+
+def _method_keys(name) -> frozenset:
+    """``[release]`` keys specific to a method: its parameters, and ``unsymmetric`` for the
+    held-down methods."""
+    keys = release_keys(name)
+    return keys | {"unsymmetric"} if name in RELEASE_METHODS and name != "free" else keys
+
+
+def _release_keys(table, w, problems):
+    """Unknown ``[release]`` keys, and in one problem the keys of another method than the
+    chosen one. With an unknown method the method's own error is the only one about the
+    method keys (which keys belong is not known)."""
+    name = table.get("method")
+    every = set(_RELEASE_COMMON).union(*(_method_keys(m) for m in RELEASE_METHODS))
+    _unknown(table, every, w, problems)
+    if name not in RELEASE_METHODS:
+        return
+    own = set(_RELEASE_COMMON) | _method_keys(name)
+    foreign = [k for k in table if k in every and k not in own]
+    if not foreign:
+        return
+    owners = [m for m in RELEASE_METHODS if set(foreign) <= _method_keys(m)]
+    whose = (f"method {owners[0]!r}" if len(owners) == 1 else
+             "methods " + " or ".join(repr(m) for m in owners))
+    mine = [k for k in sorted(_method_keys(name)) if k != "unsymmetric"]
+    mine += ["[release.unsymmetric]"] if "unsymmetric" in _method_keys(name) else []
+    them = "them" if len(foreign) > 1 else "it"
+    problems.add(f"{w} {', '.join(foreign)}",
+                 f"only keys of method {name!r} ("
+                 + (", ".join(mine) if mine else "it has no method keys")
+                 + f"), found {'keys' if len(foreign) > 1 else 'a key'} of {whose}", None,
+                 detail=f"remove {them}, or set method = {owners[-1]!r}")
 
 
 def _parse_inputs(table, where, system, problems, campaign=None):
@@ -617,21 +679,31 @@ def _parse_inputs(table, where, system, problems, campaign=None):
         dt = _suffixed(table, "dt", "time", system, w, problems, used)
         duration = _suffixed(table, "duration", "time", system, w, problems, used)
     _unknown(table, used, w, problems)
-    if dt is not None and dt <= 0:
-        problems.add(f"{w} dt", "a time step > 0", dt)
-    if duration is not None and dt is not None and duration < dt:
-        problems.add(f"{w} duration", f"a duration >= dt ({dt})", duration)
+    if campaign is None:  # a campaign's [time] dt and duration are checked (and named) there
+        if dt is not None and dt <= 0:
+            problems.add(f"{w} dt", "a time step > 0", dt)
+        if duration is not None and dt is not None and duration < dt:
+            problems.add(f"{w} duration", f"a duration >= dt ({dt})", duration)
     gravity = table.get("gravity", True)
     if not isinstance(gravity, bool):
         problems.add(f"{w} gravity", "true or false", gravity)
-    if campaign is not None:
-        sampling = {"method": campaign["sampling"], "seed": campaign["seed"],
-                    "n_cases": campaign["n_cases"], "correlate": table.get("correlate", [])}
-        plan = problems.capture(parse_sampling_plan, sampling, w)
-    else:
-        plan = problems.capture(parse_sampling_plan, table.get("sampling", {}),
-                                f"{where}: [inputs.sampling]")
+    plan = problems.capture(parse_sampling_plan, _sampling_table(table, campaign),
+                            _sampling_where(where, campaign))
     return dt, duration, gravity, plan
+
+
+def _sampling_table(inputs, campaign):
+    if campaign is None:
+        return inputs.get("sampling", {})
+    return {"method": campaign["sampling"], "seed": campaign["seed"],
+            "n_cases": campaign["n_cases"], "correlate": inputs.get("correlate", [])}
+
+
+def _sampling_where(where, campaign) -> str:
+    """Where the correlated groups are: ``[[inputs.correlate]]`` in a campaign file
+    (messages ``[inputs] correlate[k] ...``, as the other events'), else
+    ``[[inputs.sampling.correlate]]`` (``[inputs.sampling] correlate[k] ...``)."""
+    return f"{where}: [inputs]" if campaign is not None else f"{where}: [inputs.sampling]"
 
 
 def parse_liftoff_spec(table: dict, where: str, system: UnitSystem, model_nodes=None,
@@ -691,5 +763,5 @@ def parse_liftoff_spec(table: dict, where: str, system: UnitSystem, model_nodes=
     problems.raise_if_any()
     spec = LiftoffSpec(system, dt, duration, gravity, tuple(engines), release, plan,
                        vehicle_weight, where)
-    check_plan(spec.parameters, plan, f"{where}: [inputs.sampling]")
+    check_plan(spec.parameters, plan, _sampling_where(where, campaign))
     return spec

@@ -339,7 +339,8 @@ def parse_release_method(table: dict, where: str, system, problems: Problems):
     method = table.get("method")
     cls = RELEASE_METHODS.get(method)
     if cls is None:
-        problems.add(f"{where} method", f"one of {sorted(RELEASE_METHODS)}", method)
+        problems.add(f"{where} method", f"one of {sorted(RELEASE_METHODS)}", method,
+                     detail="missing key" if "method" not in table else None)
         return None
     params = {}
     for key in sorted(cls.KEYS):

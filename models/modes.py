@@ -312,3 +312,89 @@ def describe_modes(model: ModalModel) -> list[str]:
             label = _group_label(model, nodes, shares[:, j]) or "elastic"
         out.append(f"{label} ({ke})" if ke else label)
     return out
+
+
+# ------------------------------------------------------------------------------------
+# Mode classes by kinetic energy (per-class modal damping)
+# ------------------------------------------------------------------------------------
+SLOSH_CLASS = "slosh"
+"""Mode class of the modes whose kinetic energy lies mostly in slosh masses: the node
+groups with ``"slosh"`` in their names, together."""
+CLASS_SHARE = 0.5
+"""A mode is in a class when the class's nodes hold more than this share of its kinetic
+energy. Node groups are disjoint, so at most one group can hold more than half."""
+
+
+def class_names(node_groups) -> tuple:
+    """Mode classes ``node_groups`` defines: :data:`SLOSH_CLASS` (when a group name holds
+    ``"slosh"``), then every group name."""
+    names = tuple(node_groups or {})
+    return ((SLOSH_CLASS,) if any(SLOSH_CLASS in g.lower() for g in names) else ()) + names
+
+
+def class_energy_shares(model: ModalModel) -> dict:
+    """``{class: (n_modes,) share of each mode's kinetic energy in the class's nodes}``.
+
+    Classes of :func:`class_names` of the model's node groups; the slosh class sums the
+    groups with "slosh" in their names. Shares use the lumped (diagonal) mass, rotary
+    inertias included (:func:`kinetic_energy_shares`).
+    """
+    groups = model.node_groups or {}
+    nodes, shares = kinetic_energy_shares(model)
+    pos = {n: i for i, n in enumerate(nodes)}
+
+    def share(members) -> np.ndarray:
+        rows = sorted({pos[n] for n in members if n in pos})
+        return shares[rows].sum(axis=0) if rows else np.zeros(model.n_modes)
+
+    out = {}
+    for name in class_names(groups):
+        if name == SLOSH_CLASS and name not in groups:
+            out[name] = share([n for g, ns in groups.items() if SLOSH_CLASS in g.lower()
+                               for n in ns])
+        else:
+            out[name] = share(groups[name])
+    return out
+
+
+def classify_modes(model: ModalModel, classes, share: float = CLASS_SHARE) -> list:
+    """The class of ``classes`` each mode belongs to: ``"rigid"``, a class name, or None.
+
+    A mode is in a class when that class's nodes hold more than ``share`` of its kinetic
+    energy (:func:`class_energy_shares`). A node group is more specific than the slosh
+    class, so a mode in both (an LH2 slosh mode with ``"LH2 slosh"`` and ``"slosh"`` asked
+    for) takes the group. Rigid-body modes are ``"rigid"`` whatever their energy.
+
+    A class the model's node groups do not define holds no mode of it: one class list
+    serves every model of a vehicle, and the library's longitudinal models have no slosh
+    groups (their slosh masses ride on their tank nodes). Class names are checked against
+    the vehicle by the campaign configuration (``[model] damping``).
+    """
+    shares = class_energy_shares(model)
+    classes = [c for c in classes if c in shares]
+    ordered = [c for c in classes if c != SLOSH_CLASS] + [c for c in classes if c == SLOSH_CLASS]
+    out = []
+    for j in range(model.n_modes):
+        if model.rigid[j]:
+            out.append("rigid")
+            continue
+        out.append(next((c for c in ordered if shares[c][j] > share), None))
+    return out
+
+
+def class_damping(model: ModalModel, default: float, classes=None) -> tuple:
+    """Per-mode damping [fraction of critical] from a default and per-class values.
+
+    Rigid-body modes 0, a mode of a class (:func:`classify_modes`) that class's value, every
+    other elastic mode ``default``.
+
+    Returns
+    -------
+    (ndarray (n_modes,), list of str)
+        The damping and, per mode, where it came from: ``"rigid"``, ``"default"`` or the
+        class name.
+    """
+    classes = dict(classes or {})
+    labels = [c or "default" for c in classify_modes(model, classes)]
+    z = np.array([0.0 if c == "rigid" else float(classes.get(c, default)) for c in labels])
+    return z, labels

@@ -50,7 +50,8 @@ def test_wrong_unit_dimension_names_key_and_unit():
 def test_range_error_says_expected_and_found():
     with pytest.raises(InputError) as exc:
         _cfg(model={"damping": -0.01, "longitudinal_modes": 10})
-    assert str(exc.value) == "c.toml: [model] damping: expected a number >= 0.0, found -0.01"
+    assert str(exc.value) == ("c.toml: [model] damping: expected a fraction of critical "
+                              "damping >= 0 and < 1, found -0.01")
 
 
 def test_all_problems_are_reported_together():

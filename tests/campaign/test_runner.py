@@ -55,7 +55,9 @@ def test_resume_by_case_ids_with_another_batch_size(small_cfg, reference_dir, tm
 def test_changed_config_hash_is_refused_unless_forced(small_config_path, reference_dir,
                                                       fresh_copy, tmp_path, null_stream):
     out = fresh_copy(reference_dir)
-    text = small_campaign_text().replace("damping = 0.01 ", "damping = 0.02 ")
+    text, n = re.subn(r"^damping = \{ default = 0\.01,", "damping = { default = 0.02,",
+                      small_campaign_text(), flags=re.M)
+    assert n == 1  # a pattern that must match: a plain replace that misses changes nothing
     other = tmp_path / "other.toml"
     other.write_text(text)
     cfg = load_config(other)
