@@ -326,6 +326,11 @@ def _run_settings(data: CampaignData) -> list[tuple[str, str]]:
     if data.event == "liftoff" or _get(cfg, "release.method"):
         add("Release method", _get(cfg, "release.method"))
     dmp = _get(cfg, "model.damping")
+    if isinstance(dmp, dict):  # per mode class: "default 0.01, slosh 0.0002" (fraction of critical)
+        dmp = ", ".join(f"{k} {v:g}" if isinstance(v, (int, float)) else f"{k} {v}"
+                        for k, v in dmp.items()) + " (fraction of critical)"
+    elif isinstance(dmp, (int, float)):
+        dmp = f"{dmp:g} (fraction of critical, every elastic mode)"
     if dmp is not None:
         add("Modal damping (config)", dmp)
     want = {ax: _get(cfg, f"model.{ax}_modes") for ax in ("lateral", "longitudinal")}

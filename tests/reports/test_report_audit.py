@@ -209,7 +209,8 @@ def test_provenance_settings(audit_html):
     for label in ("Time step dt", "Duration", "Sampling design", "Load recovery",
                   "mode acceleration", "Gravity", "Release method", "controlled",
                   "Modes retained per model", "Generalized-mass normalisation",
-                  "Design-bound methods used"):
+                  "Design-bound methods used",
+                  "default 0.01, slosh 0.0002 (fraction of critical)"):  # not a dict repr
         assert label in html, label
 
 
