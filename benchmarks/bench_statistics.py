@@ -1,5 +1,9 @@
 """Benchmark: 1,000 items x 1,000 cases, all fits + bounds + sensitivity; prints one JSON line.
 
+``fit_bounds_s`` is the chosen-family P/C bounds (Gumbel / GEV / Weibull pivots, Monte
+Carlo factor tables computed cold in this process, then cached); ``design_methods`` in the
+campaign mode counts the bound the ``auto`` rule gave each item's max side.
+
 Run: ``python benchmarks/bench_statistics.py [n_items] [n_cases]`` (array functions), or
 ``python benchmarks/bench_statistics.py campaign [n_items] [n_cases]``: build a synthetic
 campaign directory (extrema parts via ``CampaignStore.write_batch``, a manifest via
@@ -10,6 +14,7 @@ in < 60 s on 2 cores).
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 
@@ -18,6 +23,12 @@ from scipy import stats
 
 from mcloads.campaign.statistics import (choose_fit, fit_all, lognormal_bound, normal_bound,
                                          order_statistic_bound, spearman_matrix, top_drivers)
+from mcloads.campaign.statistics.tolerance import FIT_BOUND_FAMILIES, fitted_family_bound
+
+
+def _env() -> dict:
+    """CPU count and 1-minute load average (a shared machine inflates the times)."""
+    return {"cpus": os.cpu_count(), "load_avg_1min": round(os.getloadavg()[0], 2)}
 
 
 def main(n_items: int = 1000, n_cases: int = 1000, n_inputs: int = 20, seed: int = 0) -> dict:
@@ -34,6 +45,11 @@ def main(n_items: int = 1000, n_cases: int = 1000, n_inputs: int = 20, seed: int
     t1 = time.perf_counter()
     normal_bound(loads), lognormal_bound(loads), order_statistic_bound(loads)
     t["bounds"] = time.perf_counter() - t1
+    t3 = time.perf_counter()
+    for fam in FIT_BOUND_FAMILIES:
+        if np.any(chosen == fam):
+            fitted_family_bound(fits[fam], select=chosen == fam)
+    t["fit_bounds"] = time.perf_counter() - t3
     t2 = time.perf_counter()
     rho, _ = spearman_matrix(inputs, loads)
     top_drivers(rho, k=5)
@@ -41,7 +57,7 @@ def main(n_items: int = 1000, n_cases: int = 1000, n_inputs: int = 20, seed: int
     total = time.perf_counter() - t0
     out = {"n_items": n_items, "n_cases": n_cases, "seconds": round(total, 3),
            "per_item_ms": round(1e3 * total / n_items, 3), **{f"{k}_s": round(v, 3) for k, v in t.items()},
-           "chosen": {k: int(v) for k, v in zip(*np.unique(chosen, return_counts=True))}}
+           "chosen": {k: int(v) for k, v in zip(*np.unique(chosen, return_counts=True))}, **_env()}
     print(json.dumps(out))
     return out
 
@@ -83,8 +99,10 @@ def campaign(n_items: int = 1000, n_cases: int = 1000, n_inputs: int = 20, batch
     t1 = time.perf_counter()
     out = compute_campaign_statistics(root)
     secs = time.perf_counter() - t1
+    methods = out["statistics"]["design_method_max"].value_counts()
     res = {"mode": "campaign", "n_items": n_items, "n_cases": n_cases, "seconds": round(secs, 3),
-           "build_s": round(t_build, 3), "rows": {k: int(len(v)) for k, v in out.items()}}
+           "build_s": round(t_build, 3), "rows": {k: int(len(v)) for k, v in out.items()},
+           "design_methods": {str(k): int(v) for k, v in methods.items()}, **_env()}
     print(json.dumps(res))
     if tmp:
         tmp.cleanup()

@@ -16,8 +16,9 @@ from .convergence import (ConvergenceTable, EarlyStop, checkpoints, convergence_
 from .extrema import ExtremaSummary, item_extremes, moments
 from .fits import (FAMILIES, FitResult, choose_fit, chosen_quantile, fit_all, fit_family, fit_maxima_minima)
 from .sensitivity import Drivers, prcc_matrix, spearman_matrix, top_drivers
-from .tolerance import (CONFIDENCE_DEFAULT, P_DEFAULT, BootstrapInterval, Bound, bootstrap_quantile_ci,
-                        lognormal_bound, min_cases_for_max, normal_bound, order_statistic_bound,
-                        order_statistic_rank, tolerance_bound, tolerance_factor, two_sided_confidence)
+from .tolerance import (CONFIDENCE_DEFAULT, FIT_BOUND_METHODS, P_DEFAULT, BootstrapInterval, Bound,
+                        bootstrap_quantile_ci, fit_tolerance_bound, fitted_family_bound, lognormal_bound,
+                        min_cases_for_max, normal_bound, order_statistic_bound, order_statistic_rank,
+                        pivot_factor, tolerance_bound, tolerance_factor, two_sided_confidence)
 
 __all__ = [name for name in dir() if not name.startswith("_")]

@@ -15,6 +15,7 @@ statistics and a message in its ``warnings``. Column definitions: ``docs/statist
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import tomllib
@@ -27,15 +28,28 @@ from scipy import stats as sps
 from .bivariate import P_ELLIPSE_DEFAULT, ellipse_radius, max_norm_on_ellipse
 from .convergence import checkpoints
 from .extrema import item_extremes, moments
-from .fits import FAMILIES, choose_fit, chosen_quantile, fit_maxima_minima
+from .fits import FAMILIES, choose_fit, chosen_quantile, fit_maxima_minima, max_log_probability
 from .sensitivity import spearman_matrix
-from .tolerance import (CONFIDENCE_DEFAULT, P_DEFAULT, _factors_for, lognormal_bound, normal_bound,
-                        order_statistic_bound, order_statistic_rank)
+from .tolerance import (CONFIDENCE_DEFAULT, FIT_BOUND_FAMILIES, FIT_BOUND_METHODS, P_DEFAULT, _factors_for,
+                        fitted_family_bound, lognormal_bound, normal_bound, order_statistic_bound,
+                        order_statistic_rank)
 
 SIDES = ("max", "min")
-DESIGN_METHODS = ("auto", "normal", "lognormal", "order-statistic", "fit")
+DESIGN_METHODS = ("auto", "normal", "lognormal", "order-statistic", "fit", "fit-tolerance")
 """``auto``: the distribution-free order-statistic bound where N is large enough for it
-(N >= 1,705 at P99.865/90), else the normal tolerance bound."""
+(N >= 1,705 at P99.865/90), else the P/C tolerance bound of the item's chosen fit family
+(``fit_bound_*``: normal, lognormal, gumbel-tolerance, gev-pivot or weibull-pivot; the
+normal bound where no family could be fitted). ``fit-tolerance``: that fit-family bound
+whatever N. ``normal``, ``lognormal``, ``order-statistic``: that bound for every item;
+``fit``: the chosen fit's P quantile (a point estimate, no confidence)."""
+TAIL_SCREEN_LEVEL = 0.01
+"""A family's fit is used for the fit-family bound only if the observed extreme is a
+plausible maximum of N cases under it: ``F(x_(N))^N >= 0.01`` (see
+:func:`fits.max_log_probability`); otherwise the next family by the same choice rule."""
+PARAMETRIC_BOUNDS = {"normal": "normal", "lognormal": "lognormal", "gumbel-tolerance": "Gumbel",
+                     "gev-pivot": "GEV", "weibull-pivot": "Weibull"}
+"""Design methods that rest on a distribution model (name -> model), checked by the tail
+warning :func:`_warn_design_exceeded`."""
 FIT_METRICS = ("aic", "ad", "ppcc", "quantile")
 CONVERGENCE_STATISTICS = ("mean", "std", "normal_bound", "os_bound")
 BOOTSTRAP_LEVEL = 0.90
@@ -95,13 +109,16 @@ class _ItemWarnings:
 
 # --- the four tables -----------------------------------------------------------------------
 
-def _warn_design_exceeded(warn, side, bound, x, design, p) -> None:
+def _warn_design_exceeded(warn, side, bound, x, design, p, model=None) -> None:
     """Item warning where more cases lie past the design bound than chance allows.
 
     With N cases about N (1 - p) of them lie beyond the true P-quantile (at N = 2,000 and
     P = 0.99865 the sample maximum does, 93 % of the time), so one case past the bound is
     no evidence against it. More than the binomial 99 % point of Binomial(N, 1 - p) is:
-    the bound's distribution model then underestimates this item's tail.
+    the bound's distribution model (``model``, default ``design``) then underestimates this
+    item's tail. A P/C bound lies above the true P-quantile with probability C, so the
+    count past it is at most Binomial(N, 1 - p) in that event: the test holds for every
+    parametric bound (normal, lognormal, Gumbel, GEV, Weibull) alike.
     """
     from scipy.stats import binom
 
@@ -113,7 +130,26 @@ def _warn_design_exceeded(warn, side, bound, x, design, p) -> None:
     for j in np.flatnonzero(np.isfinite(bound) & (past > limit)):
         warn.add([f"item {j}: {int(past[j])} of {int(n[j])} cases lie past the design bound "
                   f"({design}) {bound[j]:.4g}, more than the {int(limit[j])} chance allows at "
-                  f"P = {p}: the {design} model underestimates this tail"], f"{side}: ")
+                  f"P = {p}: the {model or design} model underestimates this tail"], f"{side}: ")
+
+
+def _tail_screened_choice(f, x, chosen, rule, side, warn) -> np.ndarray:
+    """Family per item for the fit-family bound: :func:`choose_fit` over the families whose
+    fit passes the tail screen ``F(x_(N))^N >= TAIL_SCREEN_LEVEL`` (``x``: the fitted
+    variable, i.e. the maxima or the negated minima); the chosen family where none passes."""
+    lim = math.log(TAIL_SCREEN_LEVEL)
+    logp = {fam: max_log_probability(r, x) for fam, r in f.items()}
+    with np.errstate(invalid="ignore"):
+        screened = {fam: dataclasses.replace(r, aic=np.where(logp[fam] < lim, np.nan, r.aic))
+                    for fam, r in f.items()}
+    fam2, _ = choose_fit(screened, rule=rule)
+    fam2 = np.where(fam2 == "", chosen, fam2).astype(object)
+    for j in np.flatnonzero((fam2 != chosen) & (chosen != "")):
+        warn.add([f"item {j}: the {chosen[j]} fit's tail is too heavy for the observed extreme "
+                  f"(P(all {int(f[chosen[j]].n[j])} cases below it) = {math.exp(logp[chosen[j]][j]):.2g} "
+                  f"< {TAIL_SCREEN_LEVEL} under the fit); fit-family bound from the {fam2[j]} fit"],
+                 f"{side}: ")
+    return fam2
 
 
 def _statistics_table(items, case_ids, X, T, p, c, rule, design, info, warn) -> pd.DataFrame:
@@ -151,21 +187,44 @@ def _statistics_table(items, case_ids, X, T, p, c, rule, design, info, warn) -> 
         out[f"normal_bound_{side}"] = np.atleast_1d(nb.value)
         out[f"lognormal_bound_{side}"] = sign * np.atleast_1d(lb.value)
         out[f"os_bound_{side}"] = np.atleast_1d(ob.value)
+        # the P/C bound of the chosen family (normal and lognormal: the closed forms above),
+        # among the families whose fitted tail is not too heavy for the observed extreme
+        bound_fam = _tail_screened_choice(f, sign * x, chosen, rule, side, warn)
+        fb = np.full(len(items), np.nan)
+        fb_method = np.full(len(items), "", dtype=object)
+        for fam in FAMILIES:
+            sel = bound_fam == fam
+            if not sel.any():
+                continue
+            if fam in FIT_BOUND_FAMILIES:
+                b = fitted_family_bound(f[fam], c, select=sel)
+                warn.add(b.warnings, f"{side}: ")
+                fb[sel] = sign * b.value[sel]
+            else:
+                fb[sel] = out[f"{fam}_bound_{side}"][sel]
+            fb_method[sel] = FIT_BOUND_METHODS[fam]
+        out[f"fit_bound_{side}"] = fb
+        out[f"fit_bound_method_{side}"] = fb_method
         bounds = {"normal": out[f"normal_bound_{side}"], "lognormal": out[f"lognormal_bound_{side}"],
                   "order-statistic": out[f"os_bound_{side}"], "fit": out[f"q_{side}"]}
-        if design == "auto":
-            os_ok = np.isfinite(np.asarray(bounds["order-statistic"], dtype=float))
-            chosen_design = np.where(os_ok, bounds["order-statistic"], bounds["normal"])
-            method = np.where(os_ok, "order-statistic", "normal")
+        if design in ("auto", "fit-tolerance"):
+            fit_ok = np.isfinite(fb)  # no family fitted (e.g. zero variance): the normal bound
+            chosen_design = np.where(fit_ok, fb, bounds["normal"])
+            method = np.where(fit_ok, fb_method, "normal").astype(object)
+            if design == "auto":
+                os_ok = np.isfinite(np.asarray(bounds["order-statistic"], dtype=float))
+                chosen_design = np.where(os_ok, bounds["order-statistic"], chosen_design)
+                method = np.where(os_ok, "order-statistic", method).astype(object)
         else:
             chosen_design = np.asarray(bounds[design], dtype=float)
             method = np.full(len(items), design, dtype=object)
         out[f"design_{side}"] = chosen_design
         out[f"design_method_{side}"] = method.astype(object)
-        for name in ("normal", "lognormal"):  # parametric bounds: is the model's tail right?
-            if design in (name, "auto"):
-                b = np.where(method == name, np.asarray(bounds[name], dtype=float), np.nan)
-                _warn_design_exceeded(warn, side, b, x, name, p)
+        for name, model in PARAMETRIC_BOUNDS.items():  # parametric bounds: is the model's tail right?
+            sel = method == name
+            if sel.any():
+                b = np.where(sel, np.asarray(chosen_design, dtype=float), np.nan)
+                _warn_design_exceeded(warn, side, b, x, name, p, model)
     out["warnings"] = warn.joined()
     return pd.DataFrame(out)
 
@@ -365,10 +424,11 @@ def compute_campaign_statistics(out_dir, p: float | None = None, confidence: flo
         ``convergence.parquet`` into ``out_dir`` (atomically).
     rule : {"parsimony", "aic"}
         Family choice, see :func:`mcloads.campaign.statistics.fits.choose_fit`.
-    design : {"auto", "normal", "lognormal", "order-statistic", "fit"}, optional
+    design : {"auto", "normal", "lognormal", "order-statistic", "fit", "fit-tolerance"}, optional
         Which bound is copied to ``design_max`` / ``design_min``; default ``[statistics]
         design`` of ``campaign.toml``, else ``"auto"`` (order-statistic where N allows it,
-        else normal). ``design_method_max`` / ``_min`` say which one each item got.
+        else the chosen fit family's P/C bound, see :data:`DESIGN_METHODS`).
+        ``design_method_max`` / ``_min`` say which one each item got.
     ellipse_probability : float, optional
         Probability held by the ellipses (default 0.9973, r = 3.44, S66).
     n_boot : int
@@ -461,13 +521,13 @@ def compute_campaign_statistics(out_dir, p: float | None = None, confidence: flo
               "config_hash": rec.get("config_hash"), "warnings": general}
     load_cols = [k for k in statistics_columns() if k not in
                  ("item", "quantity", "unit", "n", "max_case", "min_case", "t_max", "t_min", "warnings",
-                  "fit_max", "fit_min", "skew_max", "skew_min") and not re.search(r"_(aic|ad|ppcc)_", k)]
+                  "fit_max", "fit_min", "skew_max", "skew_min") and not re.search(r"_(aic|ad|ppcc)_|_method_", k)]
     out = {"statistics": stats_df, "ellipses": ell_df, "sensitivity": sens_df, "convergence": conv_df,
            "warnings": pd.DataFrame({"warning": general})}
     if write:
         units_meta = {k: "unit column (per item)" for k in load_cols}
         units_meta.update({"t_max": "s", "t_min": "s", "n": "-", "skew_max": "-", "skew_min": "-"})
-        units_meta.update({k: "-" for k in statistics_columns() if re.search(r"_(aic|ad|ppcc)_", k)})
+        units_meta.update({k: "-" for k in statistics_columns() if re.search(r"_(aic|ad|ppcc)_|_method_", k)})
         write_table(stats_df, out_dir / "statistics.parquet",
                     {**common, "units": units_meta, "rule": rule, "design": design,
                      "families": list(FAMILIES)})
@@ -493,8 +553,8 @@ def statistics_columns() -> list[str]:
     for side in SIDES:
         cols += [f"fit_{side}", f"q_{side}"]
         cols += [f"{fam}_{m}_{side}" for fam in FAMILIES for m in FIT_METRICS]
-        cols += [f"normal_bound_{side}", f"lognormal_bound_{side}", f"os_bound_{side}", f"design_{side}",
-                 f"design_method_{side}"]
+        cols += [f"normal_bound_{side}", f"lognormal_bound_{side}", f"os_bound_{side}", f"fit_bound_{side}",
+                 f"fit_bound_method_{side}", f"design_{side}", f"design_method_{side}"]
     return cols + ["warnings"]
 
 
@@ -519,6 +579,7 @@ def summary_lines(stats: dict, top: int = 5) -> list[str]:
             side = "max" if abs(r["design_max"]) >= abs(np.nan_to_num(r["design_min"])) else "min"
             unit = r["unit"] if isinstance(r["unit"], str) else ""
             out.append(f"    {r['item']}: {r[f'design_{side}']:.4g} {unit} ({side}, fit {r[f'fit_{side}'] or '-'}, "
+                       f"bound {r[f'design_method_{side}']}, "
                        f"case {r[f'{side}_case']} reached {r[side]:.4g})")
     for w in stats.get("warnings", pd.DataFrame({"warning": []}))["warning"]:
         out.append(f"  warning: {w}")

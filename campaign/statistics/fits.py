@@ -63,10 +63,16 @@ class FitResult:
 # x: (n_cases, n_items); parameters: (n_items,) arrays, broadcast along cases.
 
 def _log1p_over(u):
-    """log1p(u)/u, with its series near 0."""
+    """log1p(u)/u, with its series near 0 (evaluated only where needed: this is the hot
+    loop of the GEV fits)."""
     small = np.abs(u) < 1e-4
     us = np.where(small, 1.0, u)
-    return np.where(small, 1 - u / 2 + u * u / 3 - u**3 / 4, np.log1p(us) / us)
+    r = np.log1p(us)
+    r /= us
+    if small.any():
+        s = u[small]
+        r[small] = 1 - s / 2 + s * s / 3 - s * s * s / 4
+    return r
 
 
 def _gev_parts(x, loc, scale, xi):
@@ -175,8 +181,13 @@ def _score(family, x, th):
             a = (1 + xi - w) / t
             big = np.abs(u) >= 1e-3
             ub = np.where(big, u, 1.0)
-            q = np.where(big, (np.log1p(np.where(big & ok, ub, 0.0)) - ub / (1 + ub)) / ub**2,
-                         0.5 - 2 * u / 3 + 0.75 * u**2 - 0.8 * u**3)
+            q = np.log1p(np.where(big & ok, ub, 0.0))
+            q -= ub / (1 + ub)
+            q /= ub * ub
+            small = ~big
+            if small.any():
+                s = u[small]
+                q[small] = 0.5 - 2 * s / 3 + 0.75 * s * s - 0.8 * s * s * s
             return [a / scale, (-1 + a * z) / scale, (1 - w) * z * z * q - z / t]
         if family == "weibull":
             c, loc, scale = th
@@ -533,6 +544,27 @@ def chosen_quantile(fits: dict[str, FitResult], chosen: np.ndarray) -> np.ndarra
         sel = chosen == f
         q[sel] = r.quantile[sel]
     return q
+
+
+def max_log_probability(fit: FitResult, x) -> np.ndarray:
+    """``N ln F(x_(N))`` per item: the log-probability, under the fitted law, that all N
+    valid cases lie at or below the observed maximum (the same data the fit was made to;
+    for the minima of :func:`fit_maxima_minima` pass ``-x_min``).
+
+    Under the true law ``F(X_(N))^N`` is uniform on (0, 1). A value below ``ln 0.01`` means
+    the fit expects a clearly larger maximum than observed: its upper tail is too heavy for
+    these data (typical of a 3-parameter or lognormal fit dragged by a cluster of tied or
+    near-zero values). NaN where the family was not fitted.
+    """
+    a, _ = as_2d(x)
+    n = np.sum(np.isfinite(a), axis=0)
+    with np.errstate(invalid="ignore"):
+        xmax = np.where(n > 0, np.nanmax(np.where(np.isfinite(a), a, -np.inf), axis=0), np.nan)
+    th = tuple(fit.params[k] for k in PARAM_NAMES[fit.family])
+    fitted = np.all(np.isfinite(np.stack(th)), axis=0) & (n > 0)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        lf, _ = _logcdf_logsf(fit.family, xmax[None, :], th)
+        return np.where(fitted, n * lf[0], np.nan)
 
 
 def fit_maxima_minima(x_max, x_min, p: float = P_DEFAULT, families=FAMILIES) -> dict[str, dict[str, FitResult]]:

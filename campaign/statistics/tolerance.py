@@ -1,4 +1,6 @@
-"""Statistical tolerance bounds: normal, lognormal and distribution-free (order statistic).
+"""Statistical tolerance bounds: normal, lognormal, distribution-free (order statistic), and
+the bounds that follow a fitted Gumbel (exact pivot), GEV or Weibull (pivot at the fitted
+shape) family.
 
 A P/C bound is a value that, with confidence C over repeated campaigns, is not exceeded by
 a fraction P of the population (defaults P = 0.99865, the one-sided "3-sigma" point, and
@@ -252,12 +254,16 @@ def _small_n_warnings(n: np.ndarray, std: np.ndarray, what: str) -> list[str]:
 
 
 BOUND_METHODS = {"normal": normal_bound, "lognormal": lognormal_bound,
-                 "order-statistic": order_statistic_bound}
+                 "order-statistic": order_statistic_bound,
+                 "gumbel-tolerance": lambda x, p, c, side: fit_tolerance_bound(x, "gumbel", p, c, side),
+                 "gev-pivot": lambda x, p, c, side: fit_tolerance_bound(x, "gev", p, c, side),
+                 "weibull-pivot": lambda x, p, c, side: fit_tolerance_bound(x, "weibull", p, c, side)}
 
 
 def tolerance_bound(x, method: str = "normal", p: float = P_DEFAULT,
                     confidence: float = CONFIDENCE_DEFAULT, side: str = "upper") -> Bound:
-    """Dispatch to a bound by name: ``"normal"``, ``"lognormal"`` or ``"order-statistic"``."""
+    """Dispatch to a bound by name: ``"normal"``, ``"lognormal"``, ``"order-statistic"``,
+    ``"gumbel-tolerance"``, ``"gev-pivot"`` or ``"weibull-pivot"``."""
     if method not in BOUND_METHODS:
         raise ValueError(f"method = {method!r}: expected one of {sorted(BOUND_METHODS)}")
     return BOUND_METHODS[method](x, p, confidence, side)
@@ -316,3 +322,214 @@ def bootstrap_quantile_ci(x, rng: np.random.Generator, p: float = P_DEFAULT, fam
     warn += [f"item {j}: N={n[j]} < 20; bootstrap intervals are unreliable" for j in np.flatnonzero(n < 20)]
     return BootstrapInterval(squeeze(est.quantile, one), squeeze(lo, one), squeeze(hi, one), level,
                              family, n_boot, warn)
+
+
+# --- tolerance bounds that follow the fitted family (Gumbel, GEV, Weibull) ----------------
+#
+# All three families are location-scale families (GEV and Weibull with a shape on top), and
+# their ML estimates are location-scale equivariant. With q_p the P-quantile and q_r a lower
+# reference quantile, the statistic
+#     R = (q_hat_p - q_p) / (q_hat_p - q_hat_r)
+# therefore has a distribution free of location and scale: for the Gumbel it depends on n
+# only (an exact pivot), for the GEV and Weibull on n and the true shape. The upper P/C
+# bound is  U = q_hat_p + k (q_hat_p - q_hat_r),  k = -(1 - C)-quantile of R, found once
+# per (family, n, shape) by Monte Carlo with the package's own batched ML fitter and cached.
+# For the GEV and Weibull k is tabulated on a shape grid and interpolated at the *fitted*
+# shape (a parametric bootstrap-t). The reference quantile q_r (0.9865 at P = 0.99865) makes
+# k nearly flat in the shape, so using the fitted shape costs little coverage; measured
+# coverage and cost: docs/statistics.md.
+
+FIT_BOUND_FAMILIES = ("gumbel", "gev", "weibull")
+FIT_BOUND_METHODS = {"normal": "normal", "lognormal": "lognormal", "gumbel": "gumbel-tolerance",
+                     "gev": "gev-pivot", "weibull": "weibull-pivot"}
+"""Name of the P/C bound that follows each fitted family (``design_method_*`` values)."""
+PIVOT_SAMPLES = {"gumbel": 10_000, "gev": 2_000, "weibull": 2_000}
+"""Monte Carlo samples per (family, n, shape) grid point."""
+PIVOT_N_MAX = 400
+"""Largest sample size simulated. For n > 400 (and n >= 100 not a multiple of 10) the factor
+of the next smaller simulated size m is used, scaled by sqrt(m/n): sqrt(n) k falls with n
+(the pivot's skewness fades), so the scaled factor is slightly conservative."""
+GEV_XI_GRID = (-1.0, -0.8, -0.6, -0.5, -0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5,
+               0.6, 0.8, 1.0, 1.25, 1.5, 2.0)
+"""GEV shapes xi at which the factor is simulated (the fitter's range is [-1, 2]); linear
+interpolation in xi."""
+WEIBULL_C_GRID = (1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 10.0, 20.0, 200.0)
+"""Weibull shapes c at which the factor is simulated (the fitter's range is [1, 200]); linear
+interpolation in ln c."""
+_PIVOT_TAG = 0x50495654  # "PIVT": SeedSequence([tag, family, n]) per simulated sample size
+_PIVOT_CHUNK = 1_000_000  # values per batched fit call (memory)
+
+
+def pivot_reference_probability(p: float) -> float:
+    """Reference probability r of the pivot's scale ``q_p - q_r``: ``1 - r = min(10 (1 - p),
+    (2 - p)/2)`` (0.9865 at p = 0.99865; always below p)."""
+    return 1.0 - min(10.0 * (1.0 - p), (2.0 - p) / 2.0)
+
+
+def _pivot_n(n: int) -> int:
+    """Simulated sample size for n cases (n itself below 100, else n rounded down to a
+    multiple of 10, at most :data:`PIVOT_N_MAX`)."""
+    return int(n) if n < 100 else min(PIVOT_N_MAX, 10 * (int(n) // 10))
+
+
+def _standard_sample(family: str, u: np.ndarray, shape: float) -> np.ndarray:
+    from . import fits
+
+    th = {"gumbel": (0.0, 1.0), "gev": (0.0, 1.0, shape), "weibull": (shape, 0.0, 1.0)}[family]
+    return fits._quantile(family, u, th)
+
+
+@lru_cache(maxsize=256)
+def _pivot_params(family: str, n: int, shape: float) -> np.ndarray:
+    """ML parameters, shape (samples, n_params), of standardised samples of size n.
+
+    The same uniforms (seeded by family and n) for every shape, so the tabulated factor is
+    smooth in the shape. Fitted with the batched fitter the data are fitted with.
+    """
+    from . import fits
+
+    m = PIVOT_SAMPLES[family]
+    rng = np.random.default_rng(np.random.SeedSequence([_PIVOT_TAG, FIT_BOUND_FAMILIES.index(family), n]))
+    u = rng.random((n, m))
+    x = _standard_sample(family, u, shape)
+    out = np.empty((m, fits.N_PARAMS[family]))
+    step = max(1, _PIVOT_CHUNK // n)
+    for j0 in range(0, m, step):
+        pr = fits.prepare(x[:, j0:j0 + step])
+        cols = np.flatnonzero(pr.fit_ok)
+        th = np.full((pr.xs.shape[1], fits.N_PARAMS[family]), np.nan)
+        if cols.size:
+            th[cols], _ = fits._fit_params(family, pr, cols)
+        out[j0:j0 + step] = th
+    out.flags.writeable = False  # cached: shared by every caller
+    return out
+
+
+@lru_cache(maxsize=8192)
+def _pivot_factor_at(family: str, n: int, shape: float, p: float, confidence: float) -> float:
+    from . import fits
+
+    th = _pivot_params(family, n, shape)
+    t = tuple(th.T)
+    r = pivot_reference_probability(p)
+    q_hat, q_ref = fits._quantile(family, p, t), fits._quantile(family, r, t)
+    q_true = float(_standard_sample(family, np.array(p), shape))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        stat = (q_hat - q_true) / (q_hat - q_ref)
+    stat = stat[np.isfinite(stat)]
+    return float(-np.quantile(stat, 1.0 - confidence)) if stat.size else math.nan
+
+
+def _shape_grid(family: str) -> tuple[np.ndarray, np.ndarray]:
+    """(grid values, interpolation coordinate) of the shape."""
+    if family == "gev":
+        g = np.array(GEV_XI_GRID)
+        return g, g
+    g = np.array(WEIBULL_C_GRID)
+    return g, np.log(g)
+
+
+def pivot_factor(family: str, n, shape=None, p: float = P_DEFAULT,
+                 confidence: float = CONFIDENCE_DEFAULT) -> np.ndarray:
+    """Factor k of the fitted-family bound ``q_hat_p + k (q_hat_p - q_hat_r)``, per item.
+
+    Parameters
+    ----------
+    family : {"gumbel", "gev", "weibull"}
+    n : int or array of int
+        Valid cases per item (NaN factor below 3); a float is returned for a scalar n.
+    shape : float or array, optional
+        Fitted shape per item: GEV xi, Weibull c (ignored for the Gumbel). Interpolated on
+        :data:`GEV_XI_GRID` (in xi) / :data:`WEIBULL_C_GRID` (in ln c), clipped to the grid.
+
+    Notes
+    -----
+    Exact (up to Monte Carlo error) for the Gumbel; for the GEV and Weibull exact at the true
+    shape and used at the fitted one. Only the grid points the items need are simulated.
+    """
+    if family not in FIT_BOUND_FAMILIES:
+        raise ValueError(f"family = {family!r}: expected one of {list(FIT_BOUND_FAMILIES)}")
+    _check_prob("p", p)
+    _check_prob("confidence", confidence)
+    scalar = np.ndim(n) == 0
+    n = np.atleast_1d(np.asarray(n, dtype=int))
+    k = np.full(n.shape, np.nan)
+    if family == "gumbel":
+        for v in np.unique(n[n >= 3]):
+            m = _pivot_n(int(v))
+            k[n == v] = _pivot_factor_at(family, m, 0.0, float(p), float(confidence)) * math.sqrt(m / v)
+        return float(k[0]) if scalar else k
+    shape = np.broadcast_to(np.asarray(shape, dtype=float), n.shape)
+    grid, coord = _shape_grid(family)
+    ok = (n >= 3) & np.isfinite(shape)
+    s = np.clip(np.where(ok, shape, grid[0]), grid[0], grid[-1])
+    x = np.log(s) if family == "weibull" else s
+    hi = np.clip(np.searchsorted(coord, x, side="right"), 1, len(grid) - 1)
+    lo = hi - 1
+    w = np.clip((x - coord[lo]) / (coord[hi] - coord[lo]), 0.0, 1.0)
+    for v in np.unique(n[ok]):
+        m = _pivot_n(int(v))
+        sel = ok & (n == v)
+        need = np.unique(np.r_[lo[sel], hi[sel]])
+        kg = np.full(len(grid), np.nan)
+        for i in need:
+            kg[i] = _pivot_factor_at(family, m, float(grid[i]), float(p), float(confidence))
+        k[sel] = ((1 - w[sel]) * kg[lo[sel]] + w[sel] * kg[hi[sel]]) * math.sqrt(m / v)
+    return float(k[0]) if scalar else k
+
+
+def fitted_family_bound(fit, confidence: float = CONFIDENCE_DEFAULT, select=None) -> Bound:
+    """Upper P/C tolerance bound of the variable a Gumbel, GEV or Weibull fit was made to.
+
+    ``fit`` is a :class:`fits.FitResult` (P is ``fit.p``); the bound is
+    ``q_hat_p + k (q_hat_p - q_hat_r)`` with k from :func:`pivot_factor`, computed from
+    ``fit.params`` (for the negated minima of :func:`fits.fit_maxima_minima` it bounds
+    ``-x_min``: negate it for the lower bound of the minima). ``select`` (boolean, per
+    item): form the bound for these items only (NaN elsewhere), so that only the shapes
+    they need are simulated.
+    """
+    from . import fits
+
+    family = fit.family
+    if family not in FIT_BOUND_FAMILIES:
+        raise ValueError(f"family = {family!r}: expected one of {list(FIT_BOUND_FAMILIES)}")
+    p = float(fit.p)
+    th = tuple(fit.params[k] for k in fits.PARAM_NAMES[family])
+    n = np.asarray(fit.n, dtype=int)
+    shape = {"gumbel": None, "gev": fit.params.get("xi"), "weibull": fit.params.get("c")}[family]
+    good = np.all(np.isfinite(np.stack(th)), axis=0) & (n >= 3)
+    if select is not None:
+        good &= np.asarray(select, dtype=bool)
+    k = pivot_factor(family, np.where(good, n, 0), None if shape is None else np.where(good, shape, np.nan),
+                     p, confidence)
+    q = fits._quantile(family, p, th)
+    q_ref = fits._quantile(family, pivot_reference_probability(p), th)
+    with np.errstate(invalid="ignore"):
+        value = np.where(good, q + k * (q - q_ref), np.nan)
+    warn = []
+    if family != "gumbel":
+        warn = [f"item {j}: N={n[j]} < 20; the {FIT_BOUND_METHODS[family]} bound (shape estimated) "
+                "is unreliable" for j in np.flatnonzero(good & (n < 20))]
+    return Bound(value, n, k, FIT_BOUND_METHODS[family], p, confidence, warn)
+
+
+def fit_tolerance_bound(x, family: str, p: float = P_DEFAULT, confidence: float = CONFIDENCE_DEFAULT,
+                        side: str = "upper") -> Bound:
+    """P/C tolerance bound under a named family: ``"normal"``, ``"lognormal"`` (the closed
+    forms above), ``"gumbel"`` (exact pivot), ``"gev"`` or ``"weibull"`` (pivot at the fitted
+    shape). The lower bound is the negated upper bound of ``-x``.
+    """
+    if side not in ("upper", "lower"):
+        raise ValueError(f"side = {side!r}: expected 'upper' or 'lower'")
+    if family == "normal":
+        return normal_bound(x, p, confidence, side)
+    if family == "lognormal":
+        return lognormal_bound(x, p, confidence, side)
+    from . import fits
+
+    a, one = as_2d(x)
+    sign = 1.0 if side == "upper" else -1.0
+    f = fits.fit_family(family, sign * a, p)
+    b = fitted_family_bound(f, confidence)
+    return Bound(squeeze(sign * b.value, one), squeeze(b.n, one), squeeze(b.factor, one), b.method, p,
+                 confidence, f.warnings + b.warnings)

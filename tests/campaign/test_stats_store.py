@@ -264,7 +264,9 @@ def test_more_cases_past_the_design_bound_than_chance_is_warned(tmp_path):
     store.write_batch(0, extrema_frame(np.arange(n), ["heavy", "tame"], mx, -mx, mx * 0, mx * 0),
                       pd.DataFrame(columns=["case_id", "event", "time"]),
                       pd.DataFrame(columns=["case_id", "error", "traceback"]), {})
-    st = compute_campaign_statistics(tmp_path)["statistics"].set_index("item")
+    # design="normal": the default auto rule now takes the chosen fit's bound (a GEV pivot
+    # above the three outliers here, tests/campaign/statistics/test_fit_bounds.py)
+    st = compute_campaign_statistics(tmp_path, design="normal")["statistics"].set_index("item")
     assert st.loc["heavy", "design_max"] < 60.0
     assert "3 of 60 cases lie past the design bound (normal)" in st.loc["heavy", "warnings"]
     assert st.loc["tame", "max"] > st.loc["tame", "design_max"]
@@ -273,12 +275,13 @@ def test_more_cases_past_the_design_bound_than_chance_is_warned(tmp_path):
 
 def test_auto_design_takes_the_order_statistic_bound_when_n_allows(tmp_path):
     """N >= 1,705 at P99.865/90: the design load is the distribution-free bound (here the
-    sample maximum); below that, the normal tolerance bound."""
+    sample maximum); below that, the tolerance bound of the chosen fit family."""
     from mcloads.campaign.statistics.campaign_stats import compute_campaign_statistics
+    from mcloads.campaign.statistics.tolerance import FIT_BOUND_METHODS
     from mcloads.campaign.store import CampaignStore, extrema_frame
 
     rng = np.random.default_rng(11)
-    for n, expected in ((1800, "order-statistic"), (200, "normal")):
+    for n, expected in ((1800, "order-statistic"), (200, "fit family")):
         d = tmp_path / str(n)
         x = rng.gamma(2.0, 1.0, n)[:, None]  # skewed: a normal bound would be too low
         store = CampaignStore(d)
@@ -287,8 +290,9 @@ def test_auto_design_takes_the_order_statistic_bound_when_n_allows(tmp_path):
                           pd.DataFrame(columns=["case_id", "event", "time"]),
                           pd.DataFrame(columns=["case_id", "error", "traceback"]), {})
         st = compute_campaign_statistics(d, n_boot=0)["statistics"].set_index("item").loc["g"]
-        assert st["design_method_max"] == expected
         if expected == "order-statistic":
+            assert st["design_method_max"] == expected
             assert st["design_max"] == st["os_bound_max"] == x.max()
         else:
-            assert st["design_max"] == st["normal_bound_max"]
+            assert st["design_method_max"] == FIT_BOUND_METHODS[st["fit_max"]]
+            assert st["design_max"] == st["fit_bound_max"]
