@@ -45,7 +45,7 @@ from .tomlschema import Problems, Table
 EVENTS = ("liftoff", "flight-winds", "ground-winds")
 SAMPLING_METHODS = ("random", "lhs", "sobol")
 RECOVERY_METHODS = ("acceleration", "displacement")
-DESIGN_BOUNDS = ("auto", "normal", "lognormal", "order-statistic", "fit")  # statistics.campaign_stats
+DESIGN_BOUNDS = ("auto", "normal", "lognormal", "order-statistic", "fit", "fit-tolerance")  # = statistics.campaign_stats.DESIGN_METHODS (tested)
 DEFAULT_CAMPAIGN = "liftoff"
 # Per event: the sections validated by the inputs layer, and the parser that does it
 # (module, function). Each parser takes (table, where, system, *, model_nodes, base_dir,

@@ -38,10 +38,12 @@ def _fig(doc, sec, fig, caption, html, pdf):
 
 def _design_text(design: str) -> str:
     """What the statistics' ``design`` setting means, for the report's reader."""
-    return {"auto": "order-statistic bound where N allows it, else normal tolerance bound",
+    return {"auto": "order-statistic bound where N allows it, else the chosen fit family's "
+                    "P/C tolerance bound",
             "normal": "normal tolerance bound", "lognormal": "lognormal tolerance bound",
             "order-statistic": "order-statistic bound",
-            "fit": "chosen fit's P-quantile (no confidence)"}.get(design, str(design))
+            "fit": "chosen fit's P-quantile (no confidence)",
+            "fit-tolerance": "chosen fit family's P/C tolerance bound"}.get(design, str(design))
 
 
 METHOD_TEXT = {
@@ -50,8 +52,8 @@ METHOD_TEXT = {
     "lognormal": "lognormal tolerance",
     "order-statistic": "order statistic",
     "gumbel-tolerance": "Gumbel tolerance",
-    "gev-bootstrap": "GEV bootstrap",
-    "weibull-bootstrap": "Weibull bootstrap",
+    "gev-pivot": "GEV tolerance (pivot at fitted shape)",
+    "weibull-pivot": "Weibull tolerance (pivot at fitted shape)",
     "fit": "fit P-quantile (no confidence)",
 }
 

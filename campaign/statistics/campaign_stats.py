@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -61,10 +60,12 @@ _ITEM_RE = re.compile(r"^item (\d+): (.*)$")
 
 def read_campaign_config(out_dir) -> dict:
     """``[statistics]`` and ``[mcloads]`` tables of ``DIR/campaign.toml`` (empty if absent)."""
+    from ..config import read_campaign_record  # one reader: clear errors for a bad record
+
     path = Path(out_dir) / "campaign.toml"
     if not path.exists():
         return {"statistics": {}, "mcloads": {}}
-    raw = tomllib.loads(path.read_text())
+    raw = read_campaign_record(out_dir, require_record=False)
     return {"statistics": dict(raw.get("statistics", {}) or {}), "mcloads": dict(raw.get("mcloads", {}) or {})}
 
 
@@ -442,6 +443,18 @@ def compute_campaign_statistics(out_dir, p: float | None = None, confidence: flo
         ``{"statistics", "ellipses", "sensitivity", "convergence"}`` DataFrames, plus
         ``"warnings"``: a one-column DataFrame of campaign-level messages.
     """
+    from mcloads.models.blas import blas_threads
+
+    with blas_threads(1):  # Spearman and bootstrap products: bits independent of the threads
+        return _compute_campaign_statistics(out_dir, p, confidence, pairs, write, rule=rule,
+                                            design=design, ellipse_probability=ellipse_probability,
+                                            n_boot=n_boot, level=level)
+
+
+def _compute_campaign_statistics(out_dir, p: float | None = None, confidence: float | None = None,
+                                 pairs=None, write: bool = True, *, rule: str = "parsimony",
+                                 design: str | None = None, ellipse_probability: float | None = None,
+                                 n_boot: int = 200, level: float = BOOTSTRAP_LEVEL) -> dict[str, pd.DataFrame]:
     from mcloads.campaign.store import CampaignStore, write_table
 
     out_dir = Path(out_dir)

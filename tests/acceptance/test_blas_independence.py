@@ -27,3 +27,24 @@ def test_results_identical_with_one_or_two_blas_threads(small_config_path, tmp_p
     _run(small_config_path, tmp_path / "one", "1")
     _run(small_config_path, tmp_path / "two", "2")
     same_results(tmp_path / "one", tmp_path / "two")
+
+
+def test_statistics_identical_with_one_or_two_blas_threads(reference_dir, tmp_path):
+    # Spearman correlations and bootstrap bands are matrix products: pinned as well.
+    import shutil
+
+    import pandas as pd
+
+    tables = {}
+    for threads in ("1", "2"):
+        d = tmp_path / threads
+        shutil.copytree(reference_dir, d)
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads)
+        proc = subprocess.run([str(VENV_BIN / "mcloads"), "stats", str(d)], env=env,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        tables[threads] = {k: pd.read_parquet(d / f"{k}.parquet")
+                           for k in ("statistics", "sensitivity", "convergence", "ellipses")}
+    for k, a in tables["1"].items():
+        assert len(a) > 0, k
+        pd.testing.assert_frame_equal(a, tables["2"][k], check_exact=True)

@@ -116,3 +116,11 @@ def test_too_many_modes_is_an_error():
 def test_unknown_vehicle_lists_choices():
     with pytest.raises(InputError, match="vehicle: expected one of 'atlas-centaur-surveyor'"):
         _cfg(model={"vehicle": "saturn-v"})
+
+
+def test_design_choices_are_the_statistics_methods():
+    # config.py keeps its own copy (importing the statistics would be circular)
+    from mcloads.campaign.config import DESIGN_BOUNDS
+    from mcloads.campaign.statistics.campaign_stats import DESIGN_METHODS
+
+    assert DESIGN_BOUNDS == DESIGN_METHODS

@@ -92,19 +92,20 @@ def test_design_method_shown(copy_campaign):
     df = t.to_pandas()
     top = gov.iloc[0]
     other = gov.iloc[1]
-    df.loc[df["item"] == top["item"], f"design_method_{top['side']}"] = "gev-bootstrap"
+    df.loc[df["item"] == top["item"], f"design_method_{top['side']}"] = "gev-pivot"
     df.loc[df["item"] == other["item"], f"design_method_{other['side']}"] = "brand-new-x"
     out = pa.Table.from_pandas(df, preserve_index=False)
     pq.write_table(out.replace_schema_metadata(
         {**(out.schema.metadata or {}), **{k: v for k, v in t.schema.metadata.items()
                                            if k != b"pandas"}}), d / "statistics.parquet")
     html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
-    assert "Bound method" in html and "GEV bootstrap" in html and "brand-new-x" in html
+    assert "Bound method" in html and "GEV tolerance (pivot at fitted shape)" in html
+    assert "brand-new-x" in html
     assert re.search(rf"{re.escape(top['item'])}, {top['side']} side \(design bound "
-                     r"[^)]*method: GEV bootstrap", html)
+                     r"[^)]*method: GEV tolerance \(pivot at fitted shape", html)
     assert "NORMAL pdf" in html                   # the drawn pdf is labelled as normal
     assert method_text("lognormal") == "lognormal tolerance"
-    assert method_text("weibull-bootstrap") == "Weibull bootstrap"
+    assert method_text("weibull-pivot") == "Weibull tolerance (pivot at fitted shape)"
     assert method_text("anything") == "anything" and method_text(None) == "—"
 
 
