@@ -880,23 +880,17 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
         _ellipse_table(doc, sec, el, pairs)
         items = sorted(set(pairs["item_x"]) | set(pairs["item_y"]))
         ex = data.extrema_for(items)
-        for p in pairs.itertuples():
-            for side in ("max", "min"):
-                rr = el[(el["item_x"] == p.item_x) & (el["item_y"] == p.item_y)
-                        & (el["side"] == side)]
-                if not len(rr):
-                    continue
-                row = rr.iloc[0]
-                a = ex[ex["item"] == p.item_x].set_index("case_id")[side]
-                b = ex[ex["item"] == p.item_y].set_index("case_id")[side]
-                j = a.to_frame("x").join(b.to_frame("y"), how="inner")
-                _fig(doc, sec, F.ellipse(row, j["x"].to_numpy(), j["y"].to_numpy()),
-                     f"{p.item_x} vs {p.item_y}, per-case {side}: cases, the "
-                     f"P = {row['probability']} ellipse (mean, covariance, radius "
-                     f"{num(row['radius'])}; a probability content of the fitted normal, "
-                     "no confidence level) and its design points (Table above).", html, pdf)
-                if row.get("warnings"):
-                    sec.blocks.append(Para(str(row["warnings"]), "warn"))
+        for p, side, row in _ellipse_rows(el, pairs):
+            a = ex[ex["item"] == p.item_x].set_index("case_id")[side]
+            b = ex[ex["item"] == p.item_y].set_index("case_id")[side]
+            j = a.to_frame("x").join(b.to_frame("y"), how="inner")
+            _fig(doc, sec, F.ellipse(row, j["x"].to_numpy(), j["y"].to_numpy()),
+                 f"{p.item_x} vs {p.item_y}, per-case {side}: cases, the "
+                 f"P = {row['probability']} ellipse (mean, covariance, radius "
+                 f"{num(row['radius'])}; a probability content of the fitted normal, "
+                 "no confidence level) and its design points (Table above).", html, pdf)
+            if row.get("warnings"):
+                sec.blocks.append(Para(str(row["warnings"]), "warn"))
 
     sec = doc.subsection("statistics-sensitivity", "Sensitivity: top drivers")
     sens = data.sensitivity_for(gov["item"].tolist())
@@ -922,27 +916,31 @@ ELLIPSE_POINTS = [("xpos", "max x"), ("xneg", "min x"), ("ypos", "max y"), ("yne
                   ("maxres", "max resultant")]
 
 
-def _ellipse_table(doc, sec, el: pd.DataFrame, pairs: pd.DataFrame):
-    """The design points of the load ellipses (ellipses.parquet), one row per point."""
-    rows = []
-    probs = set()
+def _ellipse_rows(el: pd.DataFrame, pairs: pd.DataFrame):
+    """``(pair, side, ellipses.parquet row)`` for each pair and side the table holds."""
     for p in pairs.itertuples():
         for side in ("max", "min"):
             rr = el[(el["item_x"] == p.item_x) & (el["item_y"] == p.item_y)
                     & (el["side"] == side)]
-            if not len(rr):
+            if len(rr):
+                yield p, side, rr.iloc[0]
+
+
+def _ellipse_table(doc, sec, el: pd.DataFrame, pairs: pd.DataFrame):
+    """The design points of the load ellipses (ellipses.parquet), one row per point."""
+    rows = []
+    probs = set()
+    for p, side, row in _ellipse_rows(el, pairs):
+        probs.add(str(row.get("probability")))
+        ux, uy = row.get("unit_x") or "-", row.get("unit_y") or "-"
+        for k, label in ELLIPSE_POINTS:
+            x, y = row.get(f"{k}_x"), row.get(f"{k}_y")
+            if x is None or y is None:
                 continue
-            row = rr.iloc[0]
-            probs.add(str(row.get("probability")))
-            ux, uy = row.get("unit_x") or "-", row.get("unit_y") or "-"
-            for k, label in ELLIPSE_POINTS:
-                x, y = row.get(f"{k}_x"), row.get(f"{k}_y")
-                if x is None or y is None:
-                    continue
-                res = float(np.hypot(float(x), float(y)))
-                rows.append((f"{p.item_x} / {p.item_y}", side, label, num(x), num(y),
-                             num(row.get("maxres") if k == "maxres" else res),
-                             f"{ux} / {uy}"))
+            res = float(np.hypot(float(x), float(y)))
+            rows.append((f"{p.item_x} / {p.item_y}", side, label, num(x), num(y),
+                         num(row.get("maxres") if k == "maxres" else res),
+                         f"{ux} / {uy}"))
     if not rows:
         return
     pr = ", ".join(sorted(probs))
