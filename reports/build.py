@@ -855,14 +855,23 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
         vals = ext.loc[ext["item"] == r.item, r.side].to_numpy(float)
         c = None if conv is None else conv[(conv["item"] == r.item) & (conv["side"] == r.side)]
         fit = str(row.get(f"fit_{r.side}") or "—")
+        if F.chosen_fit_distribution(row, r.side) is not None:
+            pdf_txt = (f"histogram with the pdf of the chosen {fit} fit (fitted parameters "
+                       "of statistics.parquet"
+                       + ("; fitted to the negated minima, drawn mirrored" if r.side == "min"
+                          else "")
+                       + "; scaled to counts: n × bin width × pdf"
+                       + ("; dotted: its P-quantile where in range" if fit != "normal" else "")
+                       + ")")
+        else:   # statistics.parquet without the parameter columns (older directories)
+            pdf_txt = ("histogram with the NORMAL pdf of the sample mean and std"
+                       + (" (statistics.parquet stores no fit parameters, so the chosen "
+                          f"{fit} fit's pdf is not drawn; dotted: its P-quantile where in "
+                          "range)" if fit not in ("normal", "—") else ""))
         _fig(doc, sec, F.item_statistics(vals, row, r.side, r.unit, c),
              f"{quantity_label(r.quantity)} {r.item}, {r.side} side (design bound "
              f"{num(row.get(f'design_' + r.side))} {r.unit}, method: "
-             f"{_method_of(row, r.side)}; chosen fit: {fit}): histogram with the NORMAL pdf "
-             "of the sample mean and std"
-             + (" (statistics.parquet stores no fit parameters, so the chosen "
-                f"{fit} fit's pdf is not drawn; dotted: its P-quantile where in range)"
-                if fit not in ("normal", "—") else "")
+             f"{_method_of(row, r.side)}; chosen fit: {fit}): {pdf_txt}"
              + ", normal probability plot (straight line = normal), and convergence of "
              "mean, normal bound and OS bound with the number of cases (band: bootstrap)."
              + _illus_note(data, gov.loc[[r.Index]]), html, pdf)

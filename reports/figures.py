@@ -669,9 +669,57 @@ def _norm_ppf(p):
     return np.array([nd.inv_cdf(float(q)) for q in p])
 
 
+FIT_PARAM_NAMES = {"normal": ("mu", "sigma"), "lognormal": ("mu_log", "sigma_log"),
+                   "gumbel": ("loc", "scale"), "gev": ("loc", "scale", "xi"),
+                   "weibull": ("c", "loc", "scale")}
+"""Parameter columns ``<family>_<param>_<side>`` of statistics.parquet (fits.PARAM_NAMES)."""
+
+
+def fit_distribution(family: str, params: dict):
+    """The scipy frozen distribution of a fits.py parameter set, or None.
+
+    normal ``norm(mu, sigma)``; lognormal ``lognorm(s=sigma_log, scale=exp(mu_log))``;
+    gumbel ``gumbel_r(loc, scale)``; gev ``genextreme(c=-xi, loc, scale)`` (fits.py's xi is
+    the climate-literature shape, scipy's c = -xi); weibull ``weibull_min(c, loc, scale)``.
+    """
+    names = FIT_PARAM_NAMES.get(family)
+    if names is None:
+        return None
+    try:
+        th = [float(params[k]) for k in names]
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not all(np.isfinite(th)):
+        return None
+    from scipy import stats
+    if family == "normal":
+        return stats.norm(loc=th[0], scale=th[1]) if th[1] > 0 else None
+    if family == "lognormal":
+        return stats.lognorm(s=th[1], scale=np.exp(th[0])) if th[1] > 0 else None
+    if family == "gumbel":
+        return stats.gumbel_r(loc=th[0], scale=th[1]) if th[1] > 0 else None
+    if family == "gev":
+        return stats.genextreme(-th[2], loc=th[0], scale=th[1]) if th[1] > 0 else None
+    return stats.weibull_min(th[0], loc=th[1], scale=th[2]) if th[2] > 0 else None
+
+
+def chosen_fit_distribution(row: pd.Series, side: str):
+    """``(family, frozen scipy law)`` of the chosen fit of ``side``, or None where the
+    parameter columns are missing (statistics.parquet written before they were stored) or
+    NaN. Side min: the law of the NEGATED minima -x (as fitted); the minima's pdf is f(-x).
+    """
+    fam = str(row.get(f"fit_{side}") or "").strip()
+    names = FIT_PARAM_NAMES.get(fam)
+    if names is None:
+        return None
+    dist = fit_distribution(fam, {k: row.get(f"{fam}_{k}_{side}") for k in names})
+    return None if dist is None else (fam, dist)
+
+
 def item_statistics(values: np.ndarray, row: pd.Series, side: str, unit: str,
                     conv: pd.DataFrame | None) -> Figure:
-    """Histogram + normal pdf, normal probability plot, convergence of the bound."""
+    """Histogram + the chosen fit's pdf (normal pdf of mean and std where the fit parameters
+    are missing), normal probability plot, convergence of the bound."""
     v = np.asarray(values, float)
     v = v[np.isfinite(v)]
     mean, std = float(row.get(f"mean_{side}", np.nan)), float(row.get(f"std_{side}", np.nan))
@@ -691,7 +739,24 @@ def item_statistics(values: np.ndarray, row: pd.Series, side: str, unit: str,
             _c, edges, _p = ax1.hist(v / sc, bins=nb, color="C0", alpha=0.7,
                                      label=f"{len(v)} cases")
             bw = float(edges[1] - edges[0]) * sc
-        if np.isfinite(mean) and np.isfinite(std) and std > 0:
+        chosen = chosen_fit_distribution(row, side)
+        if chosen is not None:
+            fam, dist = chosen
+            sgn = 1.0 if side == "max" else -1.0   # side min: law of -x, pdf f(-x)
+            with np.errstate(all="ignore"):
+                a, b = sorted(sgn * np.array([dist.ppf(1e-4), dist.ppf(1 - 1e-4)], float))
+            if len(v):
+                span = float(np.ptp(v)) or max(abs(float(v[0])), 1.0)
+                a = max(a, v.min() - span) if np.isfinite(a) else v.min() - 0.1 * span
+                b = min(b, v.max() + span) if np.isfinite(b) else v.max() + 0.1 * span
+                a, b = min(a, v.min()), max(b, v.max())
+            xs = np.linspace(a, b, 400)
+            with np.errstate(all="ignore"):
+                pdf = dist.pdf(sgn * xs)
+            pdf = np.where(np.isfinite(pdf), pdf, np.nan)
+            ax1.plot(xs / sc, max(len(v), 1) * bw * pdf, color="C3", lw=1.2,
+                     label=f"{fam} pdf (chosen fit)")
+        elif np.isfinite(mean) and np.isfinite(std) and std > 0:
             lo = min(v.min() if len(v) else mean, mean - 4 * std)
             hi = max(v.max() if len(v) else mean, mean + 4 * std)
             xs = np.linspace(lo, hi, 200)

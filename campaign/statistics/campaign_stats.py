@@ -27,7 +27,7 @@ from scipy import stats as sps
 from .bivariate import P_ELLIPSE_DEFAULT, ellipse_radius, max_norm_on_ellipse
 from .convergence import checkpoints
 from .extrema import item_extremes, moments
-from .fits import FAMILIES, choose_fit, chosen_quantile, fit_maxima_minima, max_log_probability
+from .fits import FAMILIES, PARAM_NAMES, choose_fit, chosen_quantile, fit_maxima_minima, max_log_probability
 from .sensitivity import spearman_matrix
 from .tolerance import (CONFIDENCE_DEFAULT, FIT_BOUND_FAMILIES, FIT_BOUND_METHODS, P_DEFAULT, _factors_for,
                         fitted_family_bound, lognormal_bound, normal_bound, order_statistic_bound,
@@ -50,6 +50,22 @@ PARAMETRIC_BOUNDS = {"normal": "normal", "lognormal": "lognormal", "gumbel-toler
 """Design methods that rest on a distribution model (name -> model), checked by the tail
 warning :func:`_warn_design_exceeded`."""
 FIT_METRICS = ("aic", "ad", "ppcc", "quantile")
+FIT_PARAMS_NOTE = (
+    "<family>_<param>_<side>: the fitted parameters as fits.PARAM_NAMES names them (normal mu, "
+    "sigma; lognormal mu_log, sigma_log of ln x; gumbel loc, scale; gev loc, scale, xi with "
+    "scipy genextreme c = -xi; weibull c, loc, scale = scipy weibull_min). side max: the law "
+    "of the maxima x. side min: the law fitted to the NEGATED minima y = -x_min (not "
+    "converted): pdf of the minima f(-x), lower quantile -ppf(p) = <family>_quantile_min")
+"""Column metadata (``fit_parameters``) of the parameter columns of statistics.parquet."""
+
+
+def _param_unit(fam: str, name: str) -> str:
+    """Unit of a fitted parameter column (metadata ``units``)."""
+    if name in ("xi", "c", "sigma_log"):
+        return "-"
+    if name == "mu_log":
+        return "ln(unit column)"
+    return "unit column (per item; of -x for side min)"
 CONVERGENCE_STATISTICS = ("mean", "std", "normal_bound", "os_bound")
 BOOTSTRAP_LEVEL = 0.90
 _SEED_TAG = 0x53544154  # "STAT": bootstrap stream = SeedSequence([campaign seed, tag])
@@ -174,6 +190,9 @@ def _statistics_table(items, case_ids, X, T, p, c, rule, design, info, warn) -> 
         for fam in FAMILIES:
             for m in FIT_METRICS:
                 out[f"{fam}_{m}_{side}"] = getattr(f[fam], m)
+        for fam in FAMILIES:  # side min: parameters of the law of -x_min (see FIT_PARAMS_NOTE)
+            for pn in PARAM_NAMES[fam]:
+                out[f"{fam}_{pn}_{side}"] = f[fam].params[pn]
         x = X[side]
         nb = normal_bound(x, p, c, "upper" if side == "max" else "lower")
         warn.add(nb.warnings, f"{side}: ")
@@ -532,18 +551,23 @@ def _compute_campaign_statistics(out_dir, p: float | None = None, confidence: fl
               "case_id_range": [int(case_ids.min()), int(case_ids.max())] if len(case_ids) else [],
               "completed_batches": sorted(store.completed_batches()), "campaign_seed": seed,
               "config_hash": rec.get("config_hash"), "warnings": general}
+    param_units = {f"{fam}_{pn}_{side}": _param_unit(fam, pn) for side in SIDES for fam in FAMILIES
+                   for pn in PARAM_NAMES[fam]}
     load_cols = [k for k in statistics_columns() if k not in
                  ("item", "quantity", "unit", "n", "max_case", "min_case", "t_max", "t_min", "warnings",
-                  "fit_max", "fit_min", "skew_max", "skew_min") and not re.search(r"_(aic|ad|ppcc)_|_method_", k)]
+                  "fit_max", "fit_min", "skew_max", "skew_min") and not re.search(r"_(aic|ad|ppcc)_|_method_", k)
+                 and k not in param_units]
     out = {"statistics": stats_df, "ellipses": ell_df, "sensitivity": sens_df, "convergence": conv_df,
            "warnings": pd.DataFrame({"warning": general})}
     if write:
         units_meta = {k: "unit column (per item)" for k in load_cols}
         units_meta.update({"t_max": "s", "t_min": "s", "n": "-", "skew_max": "-", "skew_min": "-"})
         units_meta.update({k: "-" for k in statistics_columns() if re.search(r"_(aic|ad|ppcc)_|_method_", k)})
+        units_meta.update(param_units)
         write_table(stats_df, out_dir / "statistics.parquet",
                     {**common, "units": units_meta, "rule": rule, "design": design,
-                     "families": list(FAMILIES)})
+                     "families": list(FAMILIES), "fit_parameters": FIT_PARAMS_NOTE,
+                     "fit_parameter_names": {fam: list(PARAM_NAMES[fam]) for fam in FAMILIES}})
         write_table(ell_df, out_dir / "ellipses.parquet",
                     {**common, "units": {"mean_x": "unit_x", "mean_y": "unit_y", "cov_xx": "unit_x^2",
                                          "cov_xy": "unit_x*unit_y", "cov_yy": "unit_y^2", "radius": "-",
@@ -566,6 +590,7 @@ def statistics_columns() -> list[str]:
     for side in SIDES:
         cols += [f"fit_{side}", f"q_{side}"]
         cols += [f"{fam}_{m}_{side}" for fam in FAMILIES for m in FIT_METRICS]
+        cols += [f"{fam}_{pn}_{side}" for fam in FAMILIES for pn in PARAM_NAMES[fam]]
         cols += [f"normal_bound_{side}", f"lognormal_bound_{side}", f"os_bound_{side}", f"fit_bound_{side}",
                  f"fit_bound_method_{side}", f"design_{side}", f"design_method_{side}"]
     return cols + ["warnings"]

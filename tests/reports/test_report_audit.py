@@ -103,7 +103,7 @@ def test_design_method_shown(copy_campaign):
     assert "brand-new-x" in html
     assert re.search(rf"{re.escape(top['item'])}, {top['side']} side \(design bound "
                      r"[^)]*method: GEV tolerance \(pivot at fitted shape", html)
-    assert "NORMAL pdf" in html                   # the drawn pdf is labelled as normal
+    assert "histogram with the pdf of the chosen" in html   # the drawn pdf is the chosen fit's
     assert method_text("lognormal") == "lognormal tolerance"
     assert method_text("weibull-pivot") == "Weibull tolerance (pivot at fitted shape)"
     assert method_text("anything") == "anything" and method_text(None) == "—"
