@@ -118,3 +118,20 @@ def flight_winds_dir(tmp_path_factory) -> Path:
 def ground_winds_dir(tmp_path_factory) -> Path:
     """A finished 6-case pad ground-winds campaign with statistics."""
     return _run_example("pad-ground-winds", tmp_path_factory.mktemp("gw") / "camp")
+
+
+def _rewrite_statistics(d: Path, df, table) -> None:
+    """Write ``df`` as ``d/statistics.parquet``, keeping ``table``'s mcloads metadata."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out = pa.Table.from_pandas(df, preserve_index=False)
+    meta = {k: v for k, v in (table.schema.metadata or {}).items() if k != b"pandas"}
+    pq.write_table(out.replace_schema_metadata({**(out.schema.metadata or {}), **meta}),
+                   d / "statistics.parquet")
+
+
+@pytest.fixture(scope="session")
+def rewrite_statistics():
+    """``rewrite(d, df, table)``: a test's edited statistics table, metadata kept."""
+    return _rewrite_statistics

@@ -84,7 +84,7 @@ def test_failed_pdf_leaves_no_partial_file(tmp_path):
 
 
 # -- 2. design-bound method -------------------------------------------------------------------
-def test_design_method_shown(copy_campaign):
+def test_design_method_shown(copy_campaign, rewrite_statistics):
     d = copy_campaign("method")
     data = load_campaign(d)
     gov = _governing(data.item_summary(), PLOTTED_PER_Q)
@@ -94,10 +94,7 @@ def test_design_method_shown(copy_campaign):
     other = gov.iloc[1]
     df.loc[df["item"] == top["item"], f"design_method_{top['side']}"] = "gev-pivot"
     df.loc[df["item"] == other["item"], f"design_method_{other['side']}"] = "brand-new-x"
-    out = pa.Table.from_pandas(df, preserve_index=False)
-    pq.write_table(out.replace_schema_metadata(
-        {**(out.schema.metadata or {}), **{k: v for k, v in t.schema.metadata.items()
-                                           if k != b"pandas"}}), d / "statistics.parquet")
+    rewrite_statistics(d, df, t)
     html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
     assert "Bound method" in html and "GEV tolerance (pivot at fitted shape)" in html
     assert "brand-new-x" in html
@@ -110,7 +107,7 @@ def test_design_method_shown(copy_campaign):
 
 
 # -- 3. item-warning summary ------------------------------------------------------------------
-def test_item_warning_summary(copy_campaign):
+def test_item_warning_summary(copy_campaign, rewrite_statistics):
     d = copy_campaign("warn")
     t = pq.read_table(d / "statistics.parquet")
     df = t.to_pandas()
@@ -118,10 +115,7 @@ def test_item_warning_summary(copy_campaign):
          "chance allows at P = 0.99865: the normal model underestimates this tail")
     tail = df.index[-5:]                          # items far from the top-8 tables
     df.loc[tail, "warnings"] = w
-    out = pa.Table.from_pandas(df, preserve_index=False)
-    pq.write_table(out.replace_schema_metadata(
-        {**(out.schema.metadata or {}), **{k: v for k, v in t.schema.metadata.items()
-                                           if k != b"pandas"}}), d / "statistics.parquet")
+    rewrite_statistics(d, df, t)
     html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
     prov = html[html.index("Title and provenance", html.index("Contents") + 200):
                 html.index("2 Model", html.index("Contents") + 200)]

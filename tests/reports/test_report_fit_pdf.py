@@ -7,7 +7,6 @@ import re
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
@@ -20,13 +19,6 @@ from mcloads.reports.data import load_campaign
 def _text(html: str) -> str:
     import html as h
     return h.unescape(re.sub(r"<[^>]+>", " ", re.sub(r'src="data:[^"]*"', "", html)))
-
-
-def _rewrite(d, df, t):
-    out = pa.Table.from_pandas(df, preserve_index=False)
-    pq.write_table(out.replace_schema_metadata(
-        {**(out.schema.metadata or {}), **{k: v for k, v in t.schema.metadata.items()
-                                           if k != b"pandas"}}), d / "statistics.parquet")
 
 
 def test_param_names_match_fits():
@@ -80,7 +72,7 @@ def test_min_side_pdf_mirrored_and_scaled():
     assert "normal pdf (mean, std)" in _legend_texts(F.item_statistics(x_min, old, "min", "lbf", None))
 
 
-def test_report_names_chosen_family(copy_campaign):
+def test_report_names_chosen_family(copy_campaign, rewrite_statistics):
     d = copy_campaign("fitpdf")
     data = load_campaign(d)
     gov = _governing(data.item_summary(), PLOTTED_PER_Q)
@@ -92,7 +84,7 @@ def test_report_names_chosen_family(copy_campaign):
     # make the (genuinely fitted) GEV the chosen fit of the top governing item
     assert np.isfinite(df.loc[sel, f"gev_xi_{side}"]).all()
     df.loc[sel, f"fit_{side}"] = "gev"
-    _rewrite(d, df, t)
+    rewrite_statistics(d, df, t)
     html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
     assert re.search(rf"{re.escape(top['item'])}, {side} side \(design bound .{{0,200}}?chosen fit: "
                      r"gev\): histogram with the pdf of the chosen gev fit", html)
@@ -103,14 +95,14 @@ def test_report_names_chosen_family(copy_campaign):
     assert "gev pdf (chosen fit)" in _legend_texts(F.item_statistics(vals, row, side, "", None))
 
 
-def test_old_statistics_without_params_falls_back(copy_campaign):
+def test_old_statistics_without_params_falls_back(copy_campaign, rewrite_statistics):
     d = copy_campaign("fitpdf_old")
     t = pq.read_table(d / "statistics.parquet")
     df = t.to_pandas()
     params = [f"{fam}_{pn}_{s}" for s in ("max", "min") for fam, names in FI.PARAM_NAMES.items()
               for pn in names]
     assert all(c in df.columns for c in params)
-    _rewrite(d, df.drop(columns=params), t)
+    rewrite_statistics(d, df.drop(columns=params), t)
     html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
     assert "histogram with the NORMAL pdf of the sample mean and std" in html
     assert "histogram with the pdf of the chosen" not in html
