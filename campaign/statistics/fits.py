@@ -578,3 +578,80 @@ def fit_maxima_minima(x_max, x_min, p: float = P_DEFAULT, families=FAMILIES) -> 
     for r in lo.values():
         r.quantile = -r.quantile
     return {"max": hi, "min": lo}
+
+
+# --- 3-parameter (shifted) lognormal, for the point quantile of the design rule -------------
+# Not one of FAMILIES (statistics.parquet columns): used by design.py's q estimator only.
+# x = tau + exp(mu + s Z), Z standard normal: location-scale equivariant (a x + b has
+# tau' = a tau + b, mu' = mu + ln a, s' = s), unlike the 2-parameter ``lognormal``.
+
+LN3_U_GRID = np.arange(-12.0, 8.0 + 1e-9, 0.25)
+"""Profile grid of u = ln((x_(1) - tau)/sd) (threshold tau below the smallest value). The
+3-parameter lognormal likelihood is unbounded only as tau -> x_(1) within ~exp(-N) sd (a
+single point's log-density), far below the grid; u = 8 (tau 3,000 sd below) is the normal
+limit."""
+
+
+def _ln3_profile(xs, ok, n, x1, sd, u):
+    """Profile log-likelihood of the threshold tau = x1 - sd e^u: (ll, tau, mu, s) per item."""
+    tau = x1 - sd * np.exp(u)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        y = np.where(ok, np.log(np.where(ok, xs - tau, 1.0)), 0.0)
+        mu = y.sum(axis=0) / n
+        s = np.sqrt(np.where(ok, (y - mu) ** 2, 0.0).sum(axis=0) / n)
+        ll = -y.sum(axis=0) - n * np.log(s) - 0.5 * n * (math.log(2 * math.pi) + 1)
+    return ll, tau, mu, s
+
+
+def _ln3_slope(xs, ok, n, x1, sd, u):
+    """d ll / d tau of the profile log-likelihood: sum r_i (1 + (y_i - mu)/s^2), r_i =
+    1/(x_i - tau), y_i = ln(x_i - tau)."""
+    tau = x1 - sd * np.exp(u)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d = np.where(ok, xs - tau, 1.0)
+        y = np.where(ok, np.log(d), 0.0)
+        mu = y.sum(axis=0) / n
+        s2 = np.where(ok, (y - mu) ** 2, 0.0).sum(axis=0) / n
+        return np.where(ok, (1 + (y - mu) / s2) / d, 0.0).sum(axis=0)
+
+
+def fit_lognormal3(pr: _Prepared, cols: np.ndarray):
+    """ML fit of the 3-parameter lognormal (tau, mu, s) to the columns ``cols`` of prepared
+    data: profile likelihood in the threshold (closed-form mu, s given tau), grid search
+    over :data:`LN3_U_GRID` and bisection on the profile's slope, batched over items.
+
+    Returns (theta of shape (len(cols), 3), loglik, at_bound) where ``at_bound`` marks a
+    maximum at the grid's upper end (the normal limit, tau -> -inf).
+    """
+    xs, n = pr.xs[:, cols], pr.n[cols].astype(float)
+    ok = np.isfinite(xs)
+    x1, sd = xs[0], pr.std[cols]
+    m = len(cols)
+    lls = np.stack([_ln3_profile(xs, ok, n, x1, sd, np.full(m, u))[0] for u in LN3_U_GRID])
+    lls = np.where(np.isfinite(lls), lls, -np.inf)
+    k = np.argmax(lls, axis=0)
+    a = LN3_U_GRID[np.maximum(k - 1, 0)]
+    b = LN3_U_GRID[np.minimum(k + 1, len(LN3_U_GRID) - 1)]
+    for _ in range(52):  # bisection on the sign of d ll / d tau: bracket 0.5 -> 1e-16
+        mid = 0.5 * (a + b)
+        up = _ln3_slope(xs, ok, n, x1, sd, mid) > 0  # ll rises with tau, i.e. as u falls
+        b, a = np.where(up, mid, b), np.where(up, a, mid)
+    u = 0.5 * (a + b)
+    ll, tau, mu, s = _ln3_profile(xs, ok, n, x1, sd, u)
+    at_bound = k == len(LN3_U_GRID) - 1
+    return np.stack([tau, mu, s], axis=1), ll, at_bound
+
+
+def lognormal3_quantile(q, th):
+    """Quantile of the 3-parameter lognormal at probability q; th = (tau, mu, s)."""
+    tau, mu, s = th
+    with np.errstate(over="ignore"):
+        return tau + np.exp(mu + s * special.ndtri(q))
+
+
+def lognormal3_logcdf(x, th):
+    """ln F(x) of the 3-parameter lognormal (-inf at or below tau)."""
+    tau, mu, s = th
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d = x - tau
+        return np.where(d > 0, special.log_ndtr((np.log(np.where(d > 0, d, 1.0)) - mu) / s), -np.inf)

@@ -405,8 +405,52 @@ def _pivot_params(family: str, n: int, shape: float) -> np.ndarray:
     return out
 
 
+PIVOT_CACHE_VERSION = 1
+"""Bumped whenever the simulation behind a factor changes (samples, seeds, fitter)."""
+
+
+def _pivot_cache_dir():
+    """``$MCLOADS_CACHE`` or ``$XDG_CACHE_HOME/mcloads`` (default ``~/.cache/mcloads``), then
+    ``pivot/``: simulated pivot factors, one small JSON file per (family, n, shape, P, C)."""
+    import os
+    from pathlib import Path
+
+    root = os.environ.get("MCLOADS_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "mcloads")
+    return Path(root) / "pivot"
+
+
 @lru_cache(maxsize=8192)
 def _pivot_factor_at(family: str, n: int, shape: float, p: float, confidence: float) -> float:
+    """The simulated factor of one grid point, kept on disk (:func:`_pivot_cache_dir`).
+
+    The factor is a pure function of its key (the simulation is seeded by family and n), so
+    the cache changes no result, only the time: a point costs 0.3-2.5 s of fits, and every
+    ``mcloads stats``, report, convergence checkpoint and early-stop decision needs the same
+    points again. An unreadable or unwritable cache is ignored.
+    """
+    import json
+    import os
+
+    key = (f"{family}-n{int(n)}-s{float(shape)!r}-p{float(p)!r}-c{float(confidence)!r}"
+           f"-m{PIVOT_SAMPLES[family]}-v{PIVOT_CACHE_VERSION}.json")
+    path = _pivot_cache_dir() / key
+    try:
+        return float(json.loads(path.read_text())["k"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    k = _simulate_pivot_factor(family, n, shape, p, confidence)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{key}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"k": k}))
+        os.replace(tmp, path)
+    except OSError:
+        pass
+    return k
+
+
+def _simulate_pivot_factor(family: str, n: int, shape: float, p: float, confidence: float) -> float:
     from . import fits
 
     th = _pivot_params(family, n, shape)

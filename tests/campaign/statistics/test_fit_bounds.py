@@ -151,9 +151,10 @@ def _write_campaign(root, names, mx, mn):
 
 def test_auto_design_follows_the_fit_family_on_a_campaign_directory(tmp_path):
     """N = 200 per-case extremes from skewed populations (the audit's situation): the normal
-    bound lies below the sample extreme on most items and never covers the true P99.865;
-    the auto design bound is each item's fit-family bound, below the sample extreme on few
-    items, and covers the true quantile on most (model choice included)."""
+    bound lies below the sample extreme on most items and never covers the true P99.865.
+    ``fit-tolerance`` gives each item's fit-family bound (floored at the observed extreme);
+    the ``auto`` design rule (design.py) is never below the sample extreme, covers the true
+    quantile on most items and is location-scale equivariant (min side = -2 x max side)."""
     rng = np.random.default_rng(20261213)
     n, per = 200, 40
     pops = {"weibull": stats.weibull_min(1.5, 2, 3), "gev": stats.genextreme(-0.2, 3, 2),
@@ -162,57 +163,62 @@ def test_auto_design_follows_the_fit_family_on_a_campaign_directory(tmp_path):
     mx = np.column_stack([d.rvs(size=n, random_state=rng) for d in pops.values() for _ in range(per)])
     mn = -2.0 * mx  # min side: the same shapes, negated
     _write_campaign(tmp_path, names, mx, mn)
-    st = compute_campaign_statistics(tmp_path, n_boot=0)["statistics"]
+    ft = compute_campaign_statistics(tmp_path, n_boot=0, write=False, design="fit-tolerance")["statistics"]
     for side in ("max", "min"):
-        expected = [T.FIT_BOUND_METHODS[f] for f in st[f"fit_{side}"]]
-        assert list(st[f"fit_bound_method_{side}"]) == expected  # clean data: the tail screen passes
-        assert list(st[f"design_method_{side}"]) == expected
-        assert np.array_equal(st[f"design_{side}"], st[f"fit_bound_{side}"])
-    assert set(st["design_method_max"]) >= {"gev-pivot", "weibull-pivot", "gumbel-tolerance", "normal"}
-    # min side: fitted to -min = 2 max, so the bound is -2 x the max-side bound where the fit matches
-    same = st["fit_min"] == st["fit_max"]
-    assert np.allclose(st.loc[same, "design_min"], -2.0 * st.loc[same, "design_max"], rtol=1e-6)
+        expected = [T.FIT_BOUND_METHODS[f] for f in ft[f"fit_{side}"]]
+        assert list(ft[f"fit_bound_method_{side}"]) == expected  # clean data: the tail screen passes
+        fitted = (ft[f"design_basis_{side}"] == "fitted").to_numpy()
+        assert list(ft[f"design_method_{side}"][fitted]) == list(np.array(expected, dtype=object)[fitted])
+        red = np.fmax if side == "max" else np.fmin
+        assert np.array_equal(ft[f"design_{side}"], red(ft[f"fit_bound_{side}"], ft[side]))
+    assert set(ft["fit_bound_method_max"]) >= {"gev-pivot", "weibull-pivot", "gumbel-tolerance", "normal"}
+    st = compute_campaign_statistics(tmp_path, n_boot=0)["statistics"]
+    assert np.allclose(st["design_min"], -2.0 * st["design_max"], rtol=1e-9)  # equivariance
+    assert set(st["design_basis_max"]) <= {"fitted", "observed-extreme"}
     pop = st["item"].str.split("_").str[0].to_numpy()
     skewed = pop != "normal"
     q_true = np.array([pops[p_].ppf(P) for p_ in pop])
-    below_design = np.mean((st["design_max"] < st["max"]).to_numpy()[skewed])
     below_normal = np.mean((st["normal_bound_max"] < st["max"]).to_numpy()[skewed])
-    assert below_normal > 0.7 and below_design < 0.2  # measured 0.92 and 0.10
+    assert below_normal > 0.7 and (st["design_max"] >= st["max"]).all()
     cover_design = np.mean((st["design_max"].to_numpy() >= q_true)[skewed])
     cover_normal = np.mean((st["normal_bound_max"].to_numpy() >= q_true)[skewed])
-    assert cover_normal < 0.1 and cover_design > 0.8  # measured 0.00 and 0.88
+    assert cover_normal < 0.1 and cover_design > 0.8
 
 
 def test_auto_design_on_the_small_liftoff_campaign(reference_dir):
-    """The real (small, 24-case) liftoff campaign: every item's design bound is its chosen
-    family's P/C bound, named by design_method, unless the tail screen moved it to another
-    family (then the item says so)."""
+    """The real (small, 24-case) liftoff campaign: N < N_FIT_MIN, so every item is on the
+    small-n rule (normal tolerance bound), never less extreme than its observed extreme,
+    and flagged beyond-10x exactly where the criterion holds."""
+    from mcloads.campaign.statistics.design import N_FIT_MIN
+
     st = compute_campaign_statistics(reference_dir, n_boot=0, write=False)["statistics"]
-    assert len(st) > 0
-    for side in ("max", "min"):
-        fb = st[f"fit_bound_{side}"].to_numpy(dtype=float)
-        ok = (st[f"fit_{side}"] != "").to_numpy() & np.isfinite(fb)
-        assert ok.mean() > 0.5
-        method = st[f"design_method_{side}"].to_numpy()
-        assert np.array_equal(method[ok], st[f"fit_bound_method_{side}"].to_numpy()[ok])
-        assert np.array_equal(st[f"design_{side}"].to_numpy(dtype=float)[ok], fb[ok])
-        chosen = np.array([T.FIT_BOUND_METHODS.get(f, "") for f in st[f"fit_{side}"]], dtype=object)
-        moved = ok & (method != chosen)
-        assert all(f"{side}: the " in w and "tail is too heavy" in w for w in st["warnings"][moved])
-        assert set(method[~ok]) <= {"normal"}  # nothing fitted (e.g. a constant item): normal
+    assert len(st) > 0 and (st["n"] < N_FIT_MIN).all()
+    for side, sign in (("max", 1.0), ("min", -1.0)):
+        d = st[f"design_{side}"].to_numpy(dtype=float)
+        ext = st[side].to_numpy(dtype=float)
+        live = np.isfinite(d)
+        assert set(st[f"design_basis_{side}"]) <= {"small-n", "observed-extreme", "none", "component"}
+        assert np.all(sign * d[live] >= sign * ext[live] - 1e-9 * np.abs(ext[live]))
+        mean = st[f"mean_{side}"].to_numpy(dtype=float)
+        far = live & (np.abs(d - mean) > 10 * np.abs(ext - mean))
+        flagged = st[f"design_flag_{side}"].str.contains("beyond-10x").to_numpy()
+        assert np.array_equal(far & (st[f"design_basis_{side}"] != "none").to_numpy(), flagged)
 
 
 def test_explicit_design_options_still_work(tmp_path):
+    """The explicit [statistics] design choices give that bound, floored at the observed
+    extreme (then method observed-extreme)."""
     x = stats.weibull_min.rvs(1.5, 2, 3, size=(200, 2), random_state=np.random.default_rng(8))
     _write_campaign(tmp_path, ["a", "b"], x, -x)
-    ref = compute_campaign_statistics(tmp_path, n_boot=0, write=False)["statistics"].set_index("item")
     for design, col in (("normal", "normal_bound"), ("lognormal", "lognormal_bound"), ("fit", "q"),
                         ("order-statistic", "os_bound"), ("fit-tolerance", "fit_bound")):
         st = compute_campaign_statistics(tmp_path, n_boot=0, write=False, design=design)["statistics"]
         st = st.set_index("item")
-        assert np.array_equal(st["design_max"], ref[f"{col}_max"], equal_nan=True), design
-        assert set(st["design_method_max"]) == ({design} if design != "fit-tolerance"
-                                                else {T.FIT_BOUND_METHODS[f] for f in ref["fit_max"]})
+        assert np.array_equal(st["design_max"], np.fmax(st[f"{col}_max"], st["max"])), design
+        floored = ~(st[f"{col}_max"] >= st["max"])
+        assert (st["design_method_max"][floored] == "observed-extreme").all()
+        assert set(st["design_method_max"][~floored]) <= ({design} if design != "fit-tolerance"
+                                                          else {T.FIT_BOUND_METHODS[f] for f in st["fit_max"]})
     with pytest.raises(ValueError):
         compute_campaign_statistics(tmp_path, design="weibull")
 
@@ -228,7 +234,8 @@ def test_tail_screen_moves_an_implausibly_heavy_fit_to_the_next_family(tmp_path)
     x = np.where(rng.random(n) < 0.6, 1e-9 * rng.random(n), stats.weibull_min.rvs(1.8, 0, 100, size=n,
                                                                                  random_state=rng))
     _write_campaign(tmp_path, ["ps"], x[:, None], -x[:, None])
-    st = compute_campaign_statistics(tmp_path, n_boot=0, write=False)["statistics"].set_index("item").loc["ps"]
+    st = compute_campaign_statistics(tmp_path, n_boot=0, write=False,
+                                     design="fit-tolerance")["statistics"].set_index("item").loc["ps"]
     f = F.fit_all(x)
     chosen, _ = F.choose_fit(f)
     assert st["fit_max"] == chosen[0]
@@ -257,7 +264,9 @@ def test_tail_warning_for_a_fit_family_bound(tmp_path):
     body = stats.weibull_min.rvs(3, size=300, random_state=rng)
     x = np.r_[body, [3.5] * 4][:, None]
     _write_campaign(tmp_path, ["w"], x, -x)
-    st = compute_campaign_statistics(tmp_path, n_boot=0, write=False)["statistics"].set_index("item").loc["w"]
-    assert st["design_method_max"] == "gumbel-tolerance" and st["design_max"] < 3.5
+    st = compute_campaign_statistics(tmp_path, n_boot=0, write=False,
+                                     design="fit-tolerance")["statistics"].set_index("item").loc["w"]
+    assert st["fit_bound_method_max"] == "gumbel-tolerance" and st["fit_bound_max"] < 3.5
+    assert st["design_max"] == 3.5 and st["design_basis_max"] == "observed-extreme"  # floored
     assert ("max: 4 of 304 cases lie past the design bound (gumbel-tolerance)" in st["warnings"]
             and "the Gumbel model underestimates this tail" in st["warnings"])

@@ -23,9 +23,6 @@ POPULATIONS = {
     "gev xi=-0.5": ("gev", stats.genextreme(0.5, 3, 2)),
     "gumbel": ("gumbel", stats.gumbel_r(3, 2)),
 }
-# Lines of the requirement that no rule meets at n = 500 (docs/statistics.md: measured
-# rates, and the known-parameter Neyman-Pearson bound for lognormal s=0.3 vs Gumbel).
-SHORTFALL = {"normal", "lognormal s=0.3", "weibull c=3", "gev xi=-0.2"}
 
 
 def _ident_rates(pops, families=F.FAMILIES, seed=2024, rule="parsimony"):
@@ -37,44 +34,10 @@ def _ident_rates(pops, families=F.FAMILIES, seed=2024, rule="parsimony"):
     return fits, {k: chosen[i * TRIALS:(i + 1) * TRIALS] for i, k in enumerate(pops)}
 
 
-@pytest.fixture(scope="module")
-def ident():
-    """Fits of all populations once; identification rate per population and rule."""
-    pops = {k: d for k, (_, d) in POPULATIONS.items()}
-    fits, _ = _ident_rates(pops)
-    xi = fits["gev"].params["xi"]
-    rates = {}
-    for rule in F.CHOICE_RULES:
-        chosen, _ = F.choose_fit(fits, rule=rule)
-        for i, (name, (fam, _)) in enumerate(POPULATIONS.items()):
-            sl = slice(i * TRIALS, (i + 1) * TRIALS)
-            hit = chosen[sl] == fam
-            if fam == "gumbel":  # Gumbel, or a GEV that is practically a Gumbel
-                hit |= (chosen[sl] == "gev") & (np.abs(xi[sl]) < 0.1)
-            rates[rule, name] = float(np.mean(hit))
-    return fits, rates
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param(k, marks=pytest.mark.xfail(strict=True, reason="not separable at n = 500; see docs"))
-    if k in SHORTFALL else k for k in POPULATIONS])
-def test_identification_requirement(ident, name):
-    # normal, lognormal s >= 0.3, Weibull, GEV |xi| >= 0.2 identified in > 90 % of 200
-    # trials; Gumbel as Gumbel or GEV |xi| < 0.1 in > 90 %. Default rule (parsimony).
-    _, rates = ident
-    assert rates["parsimony", name] > 0.90
-
-
-def test_identification_shortfall_floors(ident):
-    # Regression floors for the lines that miss 90 % (measured with this seed: normal 79 %,
-    # lognormal s=0.3 65 %, Weibull c=3 75.5 %, GEV xi=-0.2 58.5 %), and what parsimony buys.
-    _, r = ident
-    floors = {"normal": 0.74, "lognormal s=0.3": 0.58, "weibull c=3": 0.70, "gev xi=-0.2": 0.55}
-    for name, lo in floors.items():
-        assert r["parsimony", name] > lo, (name, r["parsimony", name])
-    assert r["parsimony", "normal"] > r["aic", "normal"] + 0.08  # plain AIC: ~68 %
-    assert r["parsimony", "lognormal s=0.5"] > r["aic", "lognormal s=0.5"]
-    assert r["aic", "gev xi=-0.2"] < 0.80 and r["aic", "lognormal s=0.3"] < 0.70  # AIC misses too
+# The identification requirement ("> 90 % identified at n = 500") and its regression floors
+# are WITHDRAWN (issue 12): the design rule no longer rests on the family choice
+# (design.py, docs/statistics.md *Design bound*). The Neyman-Pearson tests below keep
+# documenting why no rule could meet it.
 
 
 def test_lognormal_03_vs_gumbel_inseparable_even_with_known_parameters():
