@@ -1,4 +1,13 @@
-"""Input-to-load sensitivity: Spearman rank correlation, partial rank correlation, drivers."""
+"""Input-to-load sensitivity: Spearman rank correlation, partial rank correlation, drivers.
+
+Numeric inputs: Spearman rho (:func:`spearman_matrix`), share of variance rho^2.
+Categorical inputs (strings, e.g. which library buildup curve an engine drew):
+:func:`categorical_matrix`, the correlation ratio eta^2 = SS_between / SS_total of the
+per-case extrema and the Kruskal-Wallis H test with tie correction (Kruskal & Wallis 1952;
+scipy.stats.kruskal), both vectorised over items. Derived drivers (``driver:<name>``
+events the pipeline computes per case from its inputs, :data:`DRIVER_DIMENSIONS`) are
+numeric inputs.
+"""
 
 from __future__ import annotations
 
@@ -107,3 +116,150 @@ def top_drivers(corr, k: int = 5, input_names=None) -> Drivers:
     val = np.take_along_axis(c.T, idx, axis=1)
     names = None if input_names is None else np.asarray(input_names, dtype=object)[idx]
     return Drivers(idx, val, names)
+
+
+DRIVER_PREFIX = "driver:"
+DRIVER_DIMENSIONS = {"peak_differential_thrust": "force", "start_delay_difference": "time",
+                     "release_minus_full_thrust": "time", "same_booster_curve": "-"}
+"""Derived per-case drivers (event rows ``driver:<name>[:<engine a>|<engine b>]`` of the
+events table, value in its ``time`` column) -> dimension of the value (``"-"``: none).
+The events table's ``time`` unit (s) does not apply to them: their unit is this dimension
+in the campaign's unit system."""
+
+
+def driver_dimension(event: str) -> str | None:
+    """Dimension of a derived-driver event name (None if it is not a known driver)."""
+    if not event.startswith(DRIVER_PREFIX):
+        return None
+    return DRIVER_DIMENSIONS.get(event[len(DRIVER_PREFIX):].split(":")[0])
+
+
+def _codes(values) -> tuple[np.ndarray, np.ndarray]:
+    """Integer group codes of a categorical column (-1 = missing) and the level names."""
+    v = np.asarray(values, dtype=object)
+    missing = np.array([x is None or (isinstance(x, float) and not np.isfinite(x)) for x in v], dtype=bool)
+    levels, inv = np.unique(v[~missing].astype(str), return_inverse=True)
+    codes = np.full(v.shape[0], -1, dtype=np.int64)
+    codes[~missing] = inv.ravel()
+    return codes, levels
+
+
+def _tie_sums(r: np.ndarray) -> np.ndarray:
+    """Per column: sum over tie groups of t^3 - t (t = tie-group size), vectorised."""
+    n, m = r.shape
+    if n == 0:
+        return np.zeros(m)
+    s = np.sort(r, axis=0)
+    new = np.vstack([np.ones((1, m), dtype=bool), s[1:] != s[:-1]])
+    run = np.cumsum(new, axis=0) - 1 + np.arange(m) * n  # run id, unique over columns
+    t = np.bincount(run.T.ravel(), minlength=n * m).reshape(m, n).astype(float)
+    return (t**3 - t).sum(axis=1)
+
+
+def _centred_ranked(y):
+    """What eta^2 and H need of load columns on one set of cases: centred values, total
+    sum of squares, ranks (ties averaged) and the tie correction factor."""
+    n = y.shape[0]
+    d = y - y.mean(axis=0)
+    r = _ranks(y)
+    return d, (d * d).sum(axis=0), r, 1.0 - _tie_sums(r) / (n**3 - n)
+
+
+def _effects_one(codes, y, cache):
+    """eta^2, Kruskal-Wallis H, its degrees of freedom and the number of one-case groups
+    left out, of one categorical input (codes >= 0) vs columns ``y`` that share their
+    complete cases. ``cache``: dict of :func:`_centred_ranked` results by row set, shared
+    by the inputs (ranks once per item and case set)."""
+    k = int(codes.max()) + 1 if codes.size else 0
+    cnt = np.bincount(codes, minlength=k).astype(float)
+    keep = cnt >= 2  # groups of one case: left out (a singleton "explains" its own deviation)
+    n_single = int((cnt == 1).sum())
+    rows = keep[codes]
+    n = int(rows.sum())
+    if keep.sum() < 2 or n < 3:
+        return np.full(y.shape[1], np.nan), np.full(y.shape[1], np.nan), 0, n_single
+    key = np.packbits(rows).tobytes()
+    if key not in cache:
+        cache[key] = _centred_ranked(y[rows])
+    d, sst, r, tie = cache[key]
+    remap = np.cumsum(keep) - 1
+    G = np.zeros((n, int(keep.sum())))
+    G[np.arange(n), remap[codes[rows]]] = 1.0      # indicator matrix of the kept groups
+    cnt = cnt[keep][:, None]
+    gs = G.T @ d                                   # (k, m) group sums of the centred values
+    ssb = (gs * gs / cnt).sum(axis=0)
+    rs = G.T @ r                                   # rank sums per group
+    h = 12.0 / (n * (n + 1)) * (rs * rs / cnt).sum(axis=0) - 3.0 * (n + 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        eta2 = np.where(sst > 0, ssb / sst, np.nan)
+        h = np.where(tie > 0, h / tie, np.nan)
+    return np.clip(eta2, 0.0, 1.0), h, int(keep.sum()) - 1, n_single
+
+
+def categorical_matrix(inputs, loads) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Correlation ratio eta^2 and Kruskal-Wallis p of every categorical input vs every load.
+
+    ``eta^2 = SS_between / SS_total`` (the share of the load's variance explained by the
+    group means; group sums by one indicator-matrix product for all items). Kruskal-Wallis
+    ``H = 12 / (N (N + 1)) sum_g R_g^2 / n_g - 3 (N + 1)`` on the ranks (ties averaged),
+    divided by the tie correction ``1 - sum(t^3 - t) / (N^3 - N)``, ``p = chi2.sf(H, k - 1)``
+    (= scipy.stats.kruskal). Per item, cases with a missing load or input are dropped, then
+    groups with fewer than 2 cases (with a warning); at least 2 groups and 3 cases must
+    remain. Under no effect, E[eta^2] = (k - 1) / (N - 1) (rho^2: 1 / (N - 1)).
+
+    Parameters
+    ----------
+    inputs : array-like, shape (n_cases, n_inputs)
+        Category labels per case (anything ``str`` can name; None / NaN = missing).
+    loads : ndarray, shape (n_cases, n_items)
+        Per-case load statistic [load unit]; NaN = missing case.
+
+    Returns
+    -------
+    eta2 : ndarray, shape (n_inputs, n_items) [-]
+    p : ndarray, shape (n_inputs, n_items) [-]
+        Kruskal-Wallis p-value; NaN where eta^2 is NaN or every kept load value is tied.
+    warnings : list of str
+    """
+    C = np.asarray(inputs, dtype=object)
+    C = C[:, None] if C.ndim == 1 else C
+    Y = np.asarray(loads, float)
+    Y = Y[:, None] if Y.ndim == 1 else Y
+    eta2 = np.full((C.shape[1], Y.shape[1]), np.nan)
+    pval = np.full_like(eta2, np.nan)
+    warn: list[str] = []
+    coded = [_codes(C[:, i]) for i in range(C.shape[1])]
+    for i, (_, levels) in enumerate(coded):
+        if len(levels) < 2:
+            warn.append(f"input {i}: fewer than 2 categories; eta^2 NaN")
+    dropped = np.zeros(C.shape[1], dtype=int)
+    for cols, ok in _groups_by_missing(Y):
+        cache: dict = {}
+        y = Y[np.ix_(ok, cols)]
+        for i, (codes, levels) in enumerate(coded):
+            if len(levels) < 2:
+                continue
+            sub = codes[ok]
+            have = sub >= 0
+            if not have.all():  # cases with a missing category: their own case set
+                e, h, df, nd = _effects_one(sub[have], y[have], {})
+            else:
+                e, h, df, nd = _effects_one(sub, y, cache)
+            dropped[i] = max(dropped[i], nd)
+            eta2[i, cols] = e
+            if df > 0:
+                pval[i, cols] = stats.chi2.sf(h, df)
+    warn += [f"input {i}: up to {d} categor(ies) with fewer than 2 cases left out"
+             for i, d in enumerate(dropped) if d]
+    return eta2, pval, warn
+
+
+def share_rank(share) -> np.ndarray:
+    """Rank 1..n of the inputs (axis 0) by decreasing share per item; NaN ranked last,
+    ties in input order."""
+    s = np.asarray(share, float)
+    key = np.where(np.isfinite(s), -s, np.inf)
+    order = np.argsort(key, axis=0, kind="stable")
+    rank = np.empty_like(order)
+    np.put_along_axis(rank, order, np.arange(1, s.shape[0] + 1)[:, None].repeat(s.shape[1], axis=1), axis=0)
+    return rank

@@ -8,6 +8,7 @@ import pytest
 from scipy import stats
 
 from mcloads.campaign.statistics import campaign_stats as CS
+from mcloads.campaign.statistics.design import design_values
 from mcloads.campaign.statistics import (choose_fit, fit_maxima_minima, max_norm_on_ellipse, ellipse_matrix,
                                          normal_bound, spearman_matrix, tangent_point)
 from mcloads.campaign.store import CampaignStore, extrema_frame, read_metadata
@@ -83,8 +84,10 @@ def test_tables_written_with_exact_columns(campaign):
     meta = read_metadata(root / "statistics.parquet")
     assert meta["probability"] == 0.99865 and meta["confidence"] == 0.9 and meta["units"]["t_max"] == "s"
     assert meta["n_cases"] == N_CASES
-    assert list(out["convergence"].columns) == ["item", "side", "unit", "n", "statistic", "value", "lo", "hi"]
-    assert list(out["sensitivity"].columns) == ["item", "side", "input", "input_unit", "spearman", "rank"]
+    assert list(out["convergence"].columns) == ["item", "side", "unit", "n", "statistic", "value", "lo", "hi",
+                                                "basis", "family"]
+    assert list(out["sensitivity"].columns) == ["item", "side", "input", "input_unit", "kind", "spearman", "eta2",
+                                                "kruskal_p", "share", "rank"]
 
 
 def test_statistics_match_direct_calls(campaign):
@@ -100,13 +103,18 @@ def test_statistics_match_direct_calls(campaign):
     assert r["min"] == mn[:, j].min() and r["min_case"] == case_ids[np.argmin(mn[:, j])]
     nb = normal_bound(x)
     assert r["normal_bound_max"] == pytest.approx(float(nb.value), rel=1e-12)
-    assert r["design_max"] == r["normal_bound_max"]
+    # design rule (design.py): at N = 50 < N_FIT_MIN = 100 the small-n rule, the normal bound
+    assert r["design_max"] == pytest.approx(float(design_values(x, "max").value[0]), rel=1e-12)
+    assert r["design_max"] == max(r["normal_bound_max"], r["max"]) and r["design_basis_max"] in (
+        "small-n", "observed-extreme")
+    # the fitted rule on the same data (N >= 100 in a campaign) is the GEV / normal rule
+    fitted = design_values(x, "max", n_fit_min=3)
+    assert fitted.basis[0] in ("fitted", "observed-extreme") and fitted.value[0] >= r["normal_bound_max"]
     assert r["normal_bound_min"] == pytest.approx(float(normal_bound(mn[:, j], side="lower").value), rel=1e-12)
     assert r["lognormal_bound_max"] > r["mean_max"]
     assert np.isnan(r["os_bound_max"])  # N = 50 < 1,705
     fits = fit_maxima_minima(mx[:, :3], mn[:, :3])
-    ch, _ = choose_fit(fits["max"])
-    assert list(st["fit_max"].iloc[:3]) == list(ch)
+    assert list(st["fit_max"].iloc[:3]) == list(design_values(mx[:, :3], "max").family)  # behind design_max
     assert st["gev_aic_max"].iloc[:3].to_numpy() == pytest.approx(fits["max"]["gev"].aic)
     assert st["normal_quantile_min"].iloc[:3].to_numpy() == pytest.approx(fits["min"]["normal"].quantile)
     assert np.all(st["q_min"].iloc[:3] < st["mean_min"].iloc[:3])  # min side back in load sign
@@ -192,7 +200,7 @@ def test_explicit_pairs_and_singular(tmp_path):
 def test_sensitivity_long_table(campaign):
     _, (_, mx, _), out = campaign
     s = out["sensitivity"]
-    assert set(s["input"]) == {"wind.speed", "mass.scale"}  # the text column is skipped
+    assert set(s["input"]) == {"wind.speed", "mass.scale"}  # the constant text column is left out
     top = s[(s["rank"] == 1) & (s.side == "max")].set_index("item")
     assert top.loc["M_21-22_at21:pitch", "input"] == "wind.speed"
     assert top.loc["M_21-22_at21:pitch", "input_unit"] == "m/s"
@@ -236,7 +244,8 @@ def test_config_overrides_and_summary(campaign, tmp_path):
     o = CS.compute_campaign_statistics(root, p=0.99, confidence=0.5, write=False, n_boot=0, design="fit")
     st, ref = o["statistics"].set_index("item"), out["statistics"].set_index("item")
     assert st.loc["F_axial@10", "normal_bound_max"] < ref.loc["F_axial@10", "normal_bound_max"]
-    assert st.loc["F_axial@10", "design_max"] == st.loc["F_axial@10", "q_max"]
+    r = st.loc["F_axial@10"]  # a point estimate, floored at the observed extreme
+    assert r["design_max"] == max(r["q_max"], r["max"])
     lines = CS.summary_lines(out)
     assert lines[0].startswith("mcloads stats: 5 items") and any("governing moment" in ln for ln in lines)
     empty = tmp_path / "empty"
@@ -267,9 +276,11 @@ def test_more_cases_past_the_design_bound_than_chance_is_warned(tmp_path):
     # design="normal": the default auto rule now takes the chosen fit's bound (a GEV pivot
     # above the three outliers here, tests/campaign/statistics/test_fit_bounds.py)
     st = compute_campaign_statistics(tmp_path, design="normal")["statistics"].set_index("item")
-    assert st.loc["heavy", "design_max"] < 60.0
+    assert st.loc["heavy", "normal_bound_max"] < 60.0  # reported: the observed extreme
+    assert st.loc["heavy", "design_max"] == 62.0 and st.loc["heavy", "design_basis_max"] == "observed-extreme"
     assert "3 of 60 cases lie past the design bound (normal)" in st.loc["heavy", "warnings"]
-    assert st.loc["tame", "max"] > st.loc["tame", "design_max"]
+    assert st.loc["tame", "max"] > st.loc["tame", "normal_bound_max"]
+    assert st.loc["tame", "design_max"] == st.loc["tame", "max"]  # floored at the observed extreme
     assert "past the design bound" not in st.loc["tame", "warnings"]
 
 
@@ -294,5 +305,6 @@ def test_auto_design_takes_the_order_statistic_bound_when_n_allows(tmp_path):
             assert st["design_method_max"] == expected
             assert st["design_max"] == st["os_bound_max"] == x.max()
         else:
-            assert st["design_method_max"] == FIT_BOUND_METHODS[st["fit_max"]]
-            assert st["design_max"] == st["fit_bound_max"]
+            assert st["design_basis_max"] in ("fitted", "observed-extreme")
+            assert st["fit_max"] in ("gev", "normal") and st["design_max"] >= x.max()
+            assert st["design_max"] == pytest.approx(float(design_values(x, "max").value[0]), rel=1e-12)
