@@ -265,6 +265,9 @@ def _case_counts(out_dir: Path) -> tuple[int, int | None]:
     done = len(CampaignStore(out_dir).completed_cases())
     camp = read_campaign_record(out_dir, require_record=False).get("campaign")
     planned = camp.get("cases") if isinstance(camp, dict) else None
+    stopped = CampaignStore(out_dir).case_limit()  # an early stop plans the prefix [0, N_stop)
+    if stopped is not None and isinstance(planned, int):
+        planned = min(planned, stopped)
     return done, planned if isinstance(planned, int) else None
 
 

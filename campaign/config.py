@@ -175,21 +175,48 @@ class OutputsConfig:
         Output item names, or ``("all",)``.
     histories : tuple of str
         Items whose full time histories are stored for governing cases.
+    interfaces : tuple of str or None
+        Names of the vehicle's interfaces (``VehicleInfo.interfaces``) whose resultant,
+        equivalent axial, directional and load-factor items a liftoff campaign recovers;
+        None (the default) for all of them, ``()`` for none.
     """
 
     recovery: str = "acceleration"
     monitor: tuple[str, ...] = ("all",)
     histories: tuple[str, ...] = ()
+    interfaces: tuple[str, ...] | None = None
+
+
+@dataclass(frozen=True)
+class StopConfig:
+    """``[statistics] stop``: early stop of ``mcloads run`` on converged design values.
+
+    At the case-id prefixes N = ``min_cases``, ``min_cases + every``, ... the monitored
+    design values (interface items) are computed on the cases with id < N; the run stops
+    at the first N where every one moved by less than ``tolerance`` (relative to the newer
+    value) over each of the last ``checkpoints`` steps (``convergence.early_stop_index``).
+    """
+
+    tolerance: float = 0.01
+    checkpoints: int = 3
+    every: int = 100
+    min_cases: int = 300
+
+    def as_dict(self) -> dict:
+        return {"tolerance": self.tolerance, "checkpoints": self.checkpoints,
+                "every": self.every, "min_cases": self.min_cases}
 
 
 @dataclass(frozen=True)
 class StatisticsConfig:
-    """Design-bound settings: probability ``p`` and confidence of tolerance bounds."""
+    """Design-bound settings: probability ``p`` and confidence of tolerance bounds;
+    ``stop``: the early-stop rule (None: run every case)."""
 
     probability: float = 0.99865
     confidence: float = 0.90
     pairs: tuple[tuple[str, str], ...] = ()
     design: str = "auto"
+    stop: StopConfig | None = None
 
 
 @dataclass(frozen=True)
@@ -633,9 +660,34 @@ def _outputs(t: Table) -> OutputsConfig:
         # model checks so one mistake is one error
         monitor=tuple(monitor) if monitor else d.monitor,
         histories=tuple(t.string_list("histories", list(d.histories)) or ()),
+        interfaces=_interfaces(t),
     )
     t.finish()
     return out
+
+
+def _interfaces(t: Table) -> tuple | None:
+    """``[outputs] interfaces``: None when absent (all the vehicle's), else the listed names
+    (checked against the vehicle by :func:`check_interfaces`)."""
+    value = t.string_list("interfaces", None)
+    return None if value is None else tuple(dict.fromkeys(value))
+
+
+def check_interfaces(vehicle: str, outputs: OutputsConfig, source: str) -> tuple:
+    """The interface names ``[outputs] interfaces`` selects; InputError for unknown ones."""
+    from mcloads.models.library import vehicle_info
+
+    known = tuple(vehicle_info(vehicle).interfaces)
+    if outputs.interfaces is None:
+        return known
+    bad = [n for n in outputs.interfaces if n not in known]
+    if bad:
+        raise InputError(f"{source}: [outputs] interfaces",
+                         f"interface names of vehicle {vehicle!r}: "
+                         + ", ".join(map(repr, known)) + " (or [] for none)",
+                         bad if len(bad) > 1 else bad[0], detail="unknown interface"
+                         + ("s" if len(bad) > 1 else ""))
+    return tuple(outputs.interfaces)
 
 
 def _statistics(t: Table) -> StatisticsConfig:
@@ -654,12 +706,28 @@ def _statistics(t: Table) -> StatisticsConfig:
             else:
                 t.problems.add(InputError(f"{t.key_where('pairs')}[{i}]",
                                           "a pair of output item names", pair))
+    stop = _stop(t.table("stop")) if t.has("stop") else None
     t.finish()
     if p is not None and p >= 1.0:
         t.problems.add(InputError(t.key_where("probability"), "a probability < 1", p))
     if c is not None and c >= 1.0:
         t.problems.add(InputError(t.key_where("confidence"), "a confidence < 1", c))
-    return StatisticsConfig(probability=p, confidence=c, pairs=tuple(pairs), design=design)
+    return StatisticsConfig(probability=p, confidence=c, pairs=tuple(pairs), design=design,
+                            stop=stop)
+
+
+def _stop(t: Table) -> StopConfig | None:
+    """``[statistics] stop = { tolerance, checkpoints, every, min_cases }`` (every key
+    optional, defaults of :class:`StopConfig`); None when the value is not a table."""
+    if not t.valid:
+        return None
+    d = StopConfig()
+    tol = t.number("tolerance", d.tolerance, minimum=0.0, maximum=1.0, exclusive_min=True)
+    k = t.integer("checkpoints", d.checkpoints, minimum=1)
+    every = t.integer("every", d.every, minimum=1)
+    min_cases = t.integer("min_cases", d.min_cases, minimum=3)
+    t.finish()
+    return StopConfig(tolerance=tol, checkpoints=k, every=every, min_cases=min_cases)
 
 
 def _run(t: Table) -> RunConfig:
@@ -721,6 +789,10 @@ class EventItems:
         The names ``[outputs] monitor`` may list, in model order.
     pattern : str
         How the names are made, for messages.
+    derived : tuple of str
+        The derived interface items (liftoff: resultants, equivalent axial loads,
+        directional peaks, load factors of ``[outputs] interfaces``), recorded whatever
+        ``monitor`` says; ``monitor`` may list them.
     """
 
     event: str
@@ -728,23 +800,29 @@ class EventItems:
     pattern: str
     _bases: dict = field(repr=False)      # monitorable name -> (axis key, base name)
     _expand: object = field(repr=False)   # (selected {(axis, base)}) -> recorded item names
+    _required: frozenset = field(default=frozenset(), repr=False)  # always recovered bases
+    derived: tuple = ()
 
     def recorded(self, monitor: tuple, recovery: str = "acceleration") -> tuple:
-        """Every item a campaign monitoring ``monitor`` records (totals and their parts)."""
+        """Every item a campaign monitoring ``monitor`` records (totals and their parts,
+        the interface outputs' component items and the derived interface items)."""
         if tuple(monitor) == ("all",):
             selected = set(self._bases.values())
         else:
             selected = {self._bases[m] for m in monitor if m in self._bases}
-        return tuple(self._expand(selected, recovery))
+        return tuple(self._expand(selected | self._required, recovery)) + self.derived
 
 
-def event_items(event: str, vehicle: str) -> EventItems:
+def event_items(event: str, vehicle: str, interfaces=None) -> EventItems:
     """The output items of ``event``'s model of library ``vehicle`` (as the pipelines make them).
 
     liftoff
         longitudinal pad-model items as named (``P_21-22_at21``) and lateral ones with the
         plane (``M_21-22_at21:pitch``, ``:yaw``); a lateral item selects both planes; with
-        mode acceleration the interface items add ``:ps`` / ``:dyn`` parts.
+        mode acceleration the interface items add ``:ps`` / ``:dyn`` parts. The
+        ``interfaces`` (names; None: all the vehicle's) add their derived items
+        (``M_21-22_at21:res``, ``PEQ_21-22_at21:comp``, ``M_21-22_at21:dir045``, ``N_101``,
+        ...) and always record the items those are computed from.
     flight-winds
         shear and moment items of the lateral flight model with the plane; interface items
         add ``:ps``, ``:man``, ``:stel``.
@@ -774,7 +852,18 @@ def event_items(event: str, vehicle: str) -> EventItems:
             return out + [f"{n}:{part}" for n in parts for part in ("ps", "dyn")]
 
         pattern = ("longitudinal items as the model names them (e.g. 'P_21-22_at21'), lateral "
-                   "items with the plane (e.g. 'M_21-22_at21:pitch', 'V_21-22_at21:yaw')")
+                   "items with the plane (e.g. 'M_21-22_at21:pitch', 'V_21-22_at21:yaw'), "
+                   "interface items of [outputs] interfaces (e.g. 'M_21-22_at21:res', "
+                   "'PEQ_21-22_at21:comp', 'M_21-22_at21:dir045', 'N_101:lat')")
+        from .pipeline import derived_item_names, interface_required_items, selected_interfaces
+
+        chosen = selected_interfaces(vehicle, interfaces)
+        req = interface_required_items(vehicle, chosen)
+        required = frozenset({("lon", n) for n in req["longitudinal"]}
+                             | {("lat", n) for n in req["lateral"]})
+        derived = derived_item_names(vehicle, chosen)
+        return EventItems(event, tuple(bases) + derived, pattern, bases, expand, required,
+                          derived)
     elif event == "flight-winds":
         from .flight_pipeline import LOAD_QUANTITIES, PARTS
 
@@ -842,8 +931,14 @@ def check_output_items(event: str, vehicle: str, outputs: OutputsConfig,
     and ``pairs`` items the campaign records (the monitored items and their parts). Returns
     the number of recorded items.
     """
-    items = event_items(event, vehicle)
     problems = Problems()
+    try:
+        interfaces = check_interfaces(vehicle, outputs, source)
+    except InputError as err:
+        problems.add(err)
+        interfaces = tuple(n for n in outputs.interfaces or ()
+                           if n in set(check_interfaces(vehicle, OutputsConfig(), source)))
+    items = event_items(event, vehicle, interfaces)
     monitor = tuple(outputs.monitor)
     if monitor != ("all",):
         err = _unknown_items(f"{source}: [outputs] monitor",
@@ -855,7 +950,9 @@ def check_output_items(event: str, vehicle: str, outputs: OutputsConfig,
     recorded = items.recorded(monitor, outputs.recovery)
     every = items.recorded(("all",), outputs.recovery)
     what = ("items the campaign records (the monitored items" +
-            (" and their parts" if event != "ground-winds" else "") + ")")
+            (" and their parts" if event != "ground-winds" else "") +
+            (", the interface items of [outputs] interfaces" if event == "liftoff" else "")
+            + ")")
     if outputs.histories:
         err = _unknown_items(f"{source}: [outputs] histories", outputs.histories, recorded,
                              f"{what}; {items.pattern}", every)

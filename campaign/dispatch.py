@@ -218,7 +218,13 @@ class Dispatcher:
             client.close()
 
     def run(self, context: BatchContext, batches: Iterable[tuple[int, list[int]]],
-            on_result: Callable[[BatchOutput], None]) -> None:
+            on_result: Callable[[BatchOutput], bool | None]) -> None:
+        """Run ``batches``, handing each result to ``on_result`` in completion order.
+
+        When ``on_result`` returns True (an early stop) the remaining batches are cancelled:
+        queued ones never start, those in flight are discarded (their results are never
+        handed over), and ``run`` returns.
+        """
         batches = list(batches)
         if not batches:
             self.close()
@@ -226,7 +232,8 @@ class Dispatcher:
         if self.scheduler is None and self.workers == 0:
             with blas_threads(1):
                 for b, ids in batches:
-                    on_result(run_batch(context, b, ids))
+                    if on_result(run_batch(context, b, ids)):
+                        return
             return
         self._run_dask(context, batches, on_result)
 
@@ -263,9 +270,14 @@ class Dispatcher:
                 futures = [client.submit(run_batch, ctx, b, ids, pure=False,
                                          retries=self.retries, key=f"mcloads-batch-{b}-{run}")
                            for b, ids in batches]
+                pending = set(futures)
                 for fut in as_completed(futures):
-                    on_result(fut.result())
+                    pending.discard(fut)
+                    stop = on_result(fut.result())
                     fut.release()
+                    if stop:  # early stop: queued batches never start, in-flight ones are dropped
+                        client.cancel(list(pending), force=True)
+                        break
             finally:
                 client.close()
                 if cluster is not None:

@@ -47,7 +47,8 @@ from mcloads.models.transient import solve_uncoupled
 from .config import CampaignConfig, with_damping_source
 from .contexts import ContextOutputs
 from .dispatch import BatchOutput
-from .pipeline import QUANTITY_UNIT, _failure, _monitor_for_axis, interface_items
+from .pipeline import (QUANTITY_UNIT, _failure, _monitor_for_axis, interface_items,
+                       with_item_columns)
 
 PLANES = ("pitch", "yaw")
 PARTS = ("ps", "man", "stel")
@@ -354,7 +355,7 @@ def _item_table(cfg, fm: FlightModel) -> pd.DataFrame:
         for name in fm.parts_items:
             for part in PARTS:
                 add(name, plane, part)
-    return pd.DataFrame(rows)
+    return with_item_columns(pd.DataFrame(rows))  # interface columns at their defaults
 
 
 def build_context(cfg: CampaignConfig, fail_cases=()) -> FlightContext:

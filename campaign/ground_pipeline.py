@@ -248,17 +248,27 @@ def _load_items(model, monitor) -> tuple:
     return tuple(names)
 
 
+RESULTANT_COMPONENTS = ("drag", "lift")
+"""The components a ground-wind resultant ``X:resultant`` / ``X:resultant_eq`` combines:
+the drag-plane and lift-plane loads (``items.parquet`` column ``components``)."""
+
+
 def _item_table(cfg, model, load_items) -> pd.DataFrame:
+    from .pipeline import with_item_columns
+
     rows = []
     for s in SUFFIXES:
         for name in load_items:
             it = model.outputs[model.output_index(name)]
+            resultant = s.startswith("resultant")
             rows.append({"item": f"{name}:{s}", "base": name, "quantity": it.quantity,
-                         "axis": "lateral", "plane": "resultant" if s.startswith("resultant") else s,
+                         "axis": "lateral", "plane": "resultant" if resultant else s,
                          "part": _PART[s], "node": str(it.node), "station": float(it.station),
                          "element": it.element or "",
-                         "unit": cfg.system.label(LOAD_QUANTITIES[it.quantity])})
-    return pd.DataFrame(rows)
+                         "unit": cfg.system.label(LOAD_QUANTITIES[it.quantity]),
+                         "components": (";".join(f"{name}:{c}" for c in RESULTANT_COMPONENTS)
+                                        if resultant else "")})
+    return with_item_columns(pd.DataFrame(rows))
 
 
 def geometry_for(model, spec) -> gw.PadGeometry:

@@ -36,7 +36,11 @@ model's ``x`` is positive forward, as the inputs'.
 
 Item names: longitudinal items keep the model's names (``P_21-22_at21``); lateral items get
 the plane as a suffix (``M_21-22_at21:pitch``). With mode acceleration, the interface items
-also get ``...:ps`` / ``...:dyn`` companions (pseudostatic and dynamic parts).
+also get ``...:ps`` / ``...:dyn`` companions (pseudostatic and dynamic parts). The
+interfaces of ``[outputs] interfaces`` add derived items computed per case at every step
+from the kept histories of their components (:func:`derived_item_rows`): resultants
+``M_21-22_at21:res``, equivalent axial loads ``PEQ_21-22_at21:comp`` / ``:tens``,
+directional peaks ``M_21-22_at21:dir045`` and load factors ``N_101``, ``N_101:lat`` [g].
 """
 
 from __future__ import annotations
@@ -52,7 +56,7 @@ from mcloads.inputs.forcing import make_batch
 from mcloads.models.liftoff import (Contact, ModeSet, SparseForce, residual_flexibility_row,
                                     solve_liftoff)
 from mcloads.models.library import load_vehicle, vehicle_info
-from mcloads.models.recovery import AccelerationLTM, DisplacementLTM, LoadRecovery
+from mcloads.models.recovery import AccelerationLTM, DisplacementLTM, Extrema, LoadRecovery
 
 from .config import CampaignConfig
 from .contexts import ContextOutputs
@@ -95,6 +99,8 @@ class AxisModels:
     gravity: np.ndarray | None  # physical gravity force vector (n_dof,) or None
     recovery: dict           # set name -> AxisRecovery
     contact: Contact | None = None
+    kept_loads: tuple = ()   # indices in load_items whose histories every case keeps
+    kept_accels: tuple = ()  # indices in accel_items whose histories every case keeps
 
     def dof_index(self, name: str) -> int:
         node, dof = name.split(":")
@@ -141,16 +147,21 @@ def _axis_recovery(model, load_items, accel_items, parts_items, forced_idx, grav
     return AxisRecovery(loads, accel, parts, (2.0 * model.damping * model.omega)[:, None])
 
 
-def _select_items(model, monitor) -> tuple[tuple, tuple]:
-    """Load and acceleration item names of ``model`` selected by ``monitor``."""
+def _select_items(model, monitor, required=()) -> tuple[tuple, tuple]:
+    """Load and acceleration item names of ``model`` selected by ``monitor``, plus the
+    ``required`` ones (the items the interface outputs are computed from), in model order."""
     names = model.output_names
     acc = set(np.asarray(names)[model.acceleration_items]) if len(names) else set()
     if monitor != ("all",):
-        names = tuple(n for n in names if n in set(monitor))
+        names = tuple(n for n in names if n in set(monitor) or n in set(required))
     return (tuple(n for n in names if n not in acc), tuple(n for n in names if n in acc))
 
 
-def build_axis(cfg: CampaignConfig, axis: str, forced_dofs: tuple) -> AxisModels:
+def build_axis(cfg: CampaignConfig, axis: str, forced_dofs: tuple,
+               required: tuple = ()) -> AxisModels:
+    """Models, mode sets and recovery matrices of one axis; ``required``: model items
+    recovered whatever ``[outputs] monitor`` says, with their histories kept every case
+    (the interface outputs are computed from them)."""
     n_modes = cfg.model.lateral_modes if axis == "lateral" else cfg.model.longitudinal_modes
     vehicle = cfg.model.vehicle
     # [model] damping per mode class (slosh modes their own value), rigid modes 0
@@ -161,7 +172,7 @@ def build_axis(cfg: CampaignConfig, axis: str, forced_dofs: tuple) -> AxisModels
     sets = {"pad": ModeSet.from_model(pad, "pad"), "free": ModeSet.from_model(free, "free")}
     mass = np.asarray(pad.mass)
     monitor = _monitor_for_axis(cfg.outputs.monitor, axis)
-    load_items, accel_items = _select_items(pad, monitor)
+    load_items, accel_items = _select_items(pad, monitor, required)
     gravity = None
     if axis == "longitudinal" and cfg.inputs.gravity:
         # x positive forward (up on the pad): weight acts in -x on every mass
@@ -181,8 +192,10 @@ def build_axis(cfg: CampaignConfig, axis: str, forced_dofs: tuple) -> AxisModels
         residual = tuple(residual_flexibility_row(m.flex_f, sets[name], int(i))
                          for name, m in (("pad", pad), ("free", free)))
         contact = Contact(dof=int(i), k=k, residual=residual)
+    kept_loads = tuple(load_items.index(n) for n in required if n in load_items)
+    kept_accels = tuple(accel_items.index(n) for n in required if n in accel_items)
     return AxisModels(axis, pad, free, sets, mass, load_items, accel_items, parts_items,
-                      tuple(forced_dofs), gravity, recovery, contact)
+                      tuple(forced_dofs), gravity, recovery, contact, kept_loads, kept_accels)
 
 
 def _monitor_for_axis(monitor: tuple, axis: str) -> tuple:
@@ -208,6 +221,10 @@ class LiftoffContext(ContextOutputs):
     parts_items: tuple       # lateral/axial items whose ps/dyn parts are kept
     history_items: tuple = ()
     fail_cases: frozenset = field(default_factory=frozenset)  # fault injection (tests)
+    interfaces: tuple = ()   # InterfaceOutputs of [outputs] interfaces
+    derived_items: tuple = ()  # names of the derived interface items, in table order
+    load_factor_nodes: tuple = ()  # (node, interface name or "") of the load factors
+    accel_names: dict = field(default_factory=dict)  # node -> {axis: acceleration item}
 
     # ---- metadata --------------------------------------------------------------
     def model_tables(self) -> dict:
@@ -321,9 +338,15 @@ class LiftoffContext(ContextOutputs):
         timings["solve"] += t1 - t0
         n = len(case_ids)
         frames = []
-        frames.append(self._recover(ax, res_ax, f_ax, case_ids, "", histories))
+        kept_ax, kept_lat = ({}, {}) if self.derived_items else (None, None)
+        frames.append(self._recover(ax, res_ax, f_ax, case_ids, "", histories, kept_ax))
         frames.append(self._recover(lat, res_lat, f_lat, case_ids * 2,
-                                    [":pitch"] * n + [":yaw"] * n, histories))
+                                    [":pitch"] * n + [":yaw"] * n, histories, kept_lat))
+        if self.derived_items:
+            t2 = time.perf_counter()
+            frames.append(self._interface_frame(case_ids, kept_ax, kept_lat, histories))
+            timings["interfaces"] = timings.get("interfaces", 0.0) + time.perf_counter() - t2
+            t1 += time.perf_counter() - t2  # not counted twice in "recovery"
         if histories is not None:  # spring (clamp) + kept holddown + other mechanism forces
             launcher = [j for j, d in enumerate(f_ax.dofs) if d == ax.contact.dof]
             mechanism = f_ax.values[0, launcher[0]] if launcher else 0.0
@@ -372,11 +395,14 @@ class LiftoffContext(ContextOutputs):
             f0 += force.constant
         return np.stack([flex @ f0[c] for c in range(f0.shape[0])])  # per case: batch-independent bits
 
-    def _recover(self, axm: AxisModels, res, force, case_ids, suffixes, histories=None):
+    def _recover(self, axm: AxisModels, res, force, case_ids, suffixes, histories=None,
+                 kept=None):
         """Streamed recovery of every case of ``res``; long extrema rows.
 
         ``histories``: a dict filled with ``{item name: (n_steps,) history}`` of every
-        recovered load and acceleration item (one-case reruns only).
+        recovered load and acceleration item (one-case reruns only). ``kept``: a dict
+        filled with ``{case index in res: {"t": times [s], base item name: history}}`` of
+        the items ``axm.kept_loads`` / ``axm.kept_accels`` (the interface outputs' inputs).
         """
         n_cases = len(case_ids)
         t = np.arange(res.n_steps) * res.dt
@@ -388,12 +414,15 @@ class LiftoffContext(ContextOutputs):
         names = _NameCache()
         parts = method == "acceleration" and bool(axm.parts_items)
         keep = histories is not None
+        # rows whose histories are kept: all of them (rerun), else the interface inputs
+        load_rows = (range(len(axm.load_items)) if keep
+                     else (axm.kept_loads if kept is not None and axm.kept_loads else None))
+        accel_rows = (range(len(axm.accel_items)) if keep
+                      else (axm.kept_accels if kept is not None and axm.kept_accels else None))
         for c in range(n_cases):
-            rec = LoadRecovery(1, len(axm.load_items),
-                               history_items=range(len(axm.load_items)) if keep else None)
+            rec = LoadRecovery(1, len(axm.load_items), history_items=load_rows)
             prt = LoadRecovery(1, len(axm.parts_items), parts=True) if parts else None
-            acc = (LoadRecovery(1, len(axm.accel_items),
-                                history_items=range(len(axm.accel_items)) if keep else None)
+            acc = (LoadRecovery(1, len(axm.accel_items), history_items=accel_rows)
                    if axm.accel_items else None)
             for seg in per_case[c]:
                 r = axm.recovery[seg.set_name]
@@ -423,6 +452,80 @@ class LiftoffContext(ContextOutputs):
                 if keep:
                     histories.update(zip((n + suffix for n in axm.accel_items),
                                          ares.histories[0]))
+            if kept is not None:  # the same bits as the extrema above came from
+                one = kept[c] = {"t": np.concatenate([t[s.start:s.stop] for s in per_case[c]])}
+                for items, rows_kept, out in ((axm.load_items, axm.kept_loads, total),
+                                              (axm.accel_items, axm.kept_accels,
+                                               ares if acc is not None else None)):
+                    for k, i in enumerate(rows_kept):
+                        one[items[i]] = out.histories[0][i if keep else k]
+        return rows.frame()
+
+    def _interface_frame(self, case_ids, kept_ax, kept_lat, histories=None) -> pd.DataFrame:
+        """Extrema rows of the derived interface items of every case (``derived_items``).
+
+        From the same case's kept histories at every time step: axial case ``k`` of the
+        longitudinal solve, pitch and yaw cases ``k`` and ``k + n`` of the lateral batch.
+        ``histories``: filled with the derived items' histories (reruns).
+        """
+        n = len(case_ids)
+        rows = _Rows()
+        names = np.asarray(self.derived_items, dtype=object)
+        half = _half_turn(DIRECTIONS_DEG)
+        own = np.array([i for i, (j, neg) in enumerate(half) if not neg], dtype=int)
+        cos, sin = _direction_cosines(np.asarray(DIRECTIONS_DEG)[own])
+        # derived row -> (computed row, negated): theta >= 180 deg rows are negated copies
+        src, neg, r = [], [], 0
+        for itf in self.interfaces:
+            src += [r, r + 1, r + 2, r + 3]
+            neg += [False] * 4
+            r += 4
+            for _ in range(2):
+                pos = {int(j): r + k for k, j in enumerate(own)}  # direction index -> row
+                src += [pos[j] for j, _ in half]
+                neg += [bool(b) for _, b in half]
+                r += own.size
+        n_lf = 4 * len(self.load_factor_nodes)
+        src += list(range(r, r + n_lf))
+        neg += [False] * n_lf
+        src, neg = np.asarray(src, dtype=int), np.asarray(neg, dtype=bool)
+        if src.size != names.size:
+            raise RuntimeError(f"{src.size} derived interface histories for {names.size} items")
+        g = self.cfg.system.gravity
+        buf = {}  # reused across the cases (no page faults per case)
+        for k, cid in enumerate(case_ids):
+            ax, pitch, yaw = kept_ax[k], kept_lat[k], kept_lat[k + n]
+            t = ax["t"]
+            if not (np.array_equal(t, pitch["t"]) and np.array_equal(t, yaw["t"])):
+                raise RuntimeError(f"case {cid}: axial and lateral time grids differ")
+            if buf.get("x") is None or buf["x"].shape[1] != t.size:
+                buf["x"] = np.empty((r + n_lf, t.size))
+                buf["tmp"] = np.empty((own.size, t.size))
+            x, tmp = buf["x"], buf["tmp"]
+            i = 0
+            for itf in self.interfaces:
+                x[i] = np.hypot(pitch[itf.shear], yaw[itf.shear])
+                x[i + 1] = np.hypot(pitch[itf.moment], yaw[itf.moment])
+                bend = 2.0 * x[i + 1] / itf.radius
+                np.subtract(ax[itf.axial], bend, out=x[i + 2])
+                np.add(ax[itf.axial], bend, out=x[i + 3])
+                i += 4
+                for base in (itf.moment, itf.shear):
+                    blk = x[i:i + own.size]
+                    np.multiply(cos[:, None], pitch[base][None], out=blk)
+                    blk += np.multiply(sin[:, None], yaw[base][None], out=tmp)
+                    i += own.size
+            for node, _ in self.load_factor_nodes:
+                a = self.accel_names[node]
+                x[i] = 1.0 + ax[a["longitudinal"]] / g
+                x[i + 1] = pitch[a["lateral"]] / g
+                x[i + 2] = yaw[a["lateral"]] / g
+                x[i + 3] = np.hypot(x[i + 1], x[i + 2])
+                i += 4
+            rows.add(cid, names, _mirrored(_history_extrema(x, t), src, neg))
+            if histories is not None:
+                histories.update((name, -x[j] if b else x[j].copy())
+                                 for name, j, b in zip(self.derived_items, src, neg))
         return rows.frame()
 
     def _events(self, case_ids, forcing, res_ax):
@@ -435,7 +538,77 @@ class LiftoffContext(ContextOutputs):
             lt = float(res_ax.liftoff_time[k])
             rows.append((cid, "liftoff", lt))
             rows.append((cid, "recontacts", float(len(res_ax.recontact_times(k)))))
+        drivers = case_drivers(self.spec, forcing)  # derived sensitivity drivers, per case
+        for k, cid in enumerate(case_ids):
+            rows.extend((cid, name, float(v[k])) for name, v in drivers.items() if np.isfinite(v[k]))
         return rows
+
+
+def differential_pairs(engines) -> list[tuple]:
+    """Engine pairs whose thrust difference is a couple on the vehicle (from the spec).
+
+    Two engines form a differential-thrust pair when they are of the same kind (same
+    buildup model and, for library curves, the same curve library), enter the lateral
+    model at the same moment node, and sit symmetrically about the centerline (equal arms
+    > 0, azimuths 180 deg apart): their couple is then ``arm (T_a - T_b)`` (S66 Sec. 4.4.3,
+    "differential thrust"). Returns ``(engine_a, engine_b)`` tuples in spec order.
+    """
+    out = []
+    for i, a in enumerate(engines):
+        for b in engines[i + 1:]:
+            la, lb = getattr(a.buildup, "library", None), getattr(b.buildup, "library", None)
+            if (a.arm > 0 and np.isclose(a.arm, b.arm, rtol=1e-9, atol=0.0)
+                    and a.moment_node == b.moment_node and a.buildup.model == b.buildup.model
+                    and _same_library(la, lb) and abs(np.cos(a.azimuth - b.azimuth) + 1.0) < 1e-9):
+                out.append((a, b))
+    return out
+
+
+def _same_library(la, lb) -> bool:
+    """Same thrust-curve library (None: parametric buildups): the same object, or the same
+    source and curve names."""
+    if la is lb:
+        return True
+    return (la is not None and lb is not None and getattr(la, "source", None) == getattr(lb, "source", None)
+            and tuple(getattr(la, "names", ())) == tuple(getattr(lb, "names", ())))
+
+
+def case_drivers(spec, forcing) -> dict:
+    """Derived per-case drivers of a batch, for the sensitivity step (event rows
+    ``driver:<name>``; dimensions in :data:`mcloads.campaign.statistics.sensitivity.DRIVER_DIMENSIONS`).
+
+    Per differential-thrust pair (:func:`differential_pairs`; names suffixed
+    ``:<a>|<b>`` when the spec has more than one pair): ``peak_differential_thrust``
+    ``max_t |T_a(t) - T_b(t)|`` [force], ``start_delay_difference`` start signal a - b [s]
+    and, for library-curve engines, ``same_booster_curve`` (1.0 if both drew the same
+    curve, else 0.0). Once per case: ``release_minus_full_thrust``, release - full-thrust
+    time [s], where the release method has both events. Values are NaN where undefined.
+
+    Returns
+    -------
+    dict
+        ``"driver:<name>" -> ndarray (n_cases,)``.
+    """
+    from mcloads.inputs.forcing import engine_thrust
+
+    out: dict[str, np.ndarray] = {}
+    pairs = differential_pairs(tuple(spec.engines))
+    df = forcing.parameters
+    for a, b in pairs:
+        tag = "" if len(pairs) == 1 else f":{a.name}|{b.name}"
+        ta, _, sa = engine_thrust(a, forcing.t, df)
+        tb, _, sb = engine_thrust(b, forcing.t, df)
+        out[f"driver:peak_differential_thrust{tag}"] = np.max(np.abs(np.asarray(ta, float) - tb), axis=1)
+        out[f"driver:start_delay_difference{tag}"] = np.asarray(sa, float) - np.asarray(sb, float)
+        if a.buildup.model == "curve":
+            ca = df[f"engines.{a.name}.buildup.curve"].astype(str).to_numpy()
+            cb = df[f"engines.{b.name}.buildup.curve"].astype(str).to_numpy()
+            out[f"driver:same_booster_curve{tag}"] = (ca == cb).astype(float)
+    ev = forcing.events
+    if "release" in ev and "full_thrust" in ev:
+        out["driver:release_minus_full_thrust"] = (np.asarray(ev["release"], float).reshape(-1)
+                                                   - np.asarray(ev["full_thrust"], float).reshape(-1))
+    return out
 
 
 def _engine_thrust(spec, forcing, engine) -> np.ndarray:
@@ -483,7 +656,12 @@ def _failure(case_id, exc) -> tuple:
     return (int(case_id), f"{type(exc).__name__}: {exc}", tb[-2000:])
 
 
-def _item_table(cfg, axial: AxisModels, lateral: AxisModels, parts_items) -> pd.DataFrame:
+def _item_table(cfg, axial: AxisModels, lateral: AxisModels, parts_items,
+                interfaces: tuple = ()) -> pd.DataFrame:
+    """Item metadata (``items.parquet``): the recovered model items, then the derived
+    interface items of ``interfaces`` (:func:`derived_item_rows`); with the columns
+    :data:`ITEM_COLUMN_DEFAULTS` (``interface``, ``label``, ``components``,
+    ``direction_deg``)."""
     system = cfg.system
     rows = []
 
@@ -511,7 +689,35 @@ def _item_table(cfg, axial: AxisModels, lateral: AxisModels, parts_items) -> pd.
                 if name in parts_items:
                     add(lateral.pad, name, ":" + plane, "lateral", ":ps")
                     add(lateral.pad, name, ":" + plane, "lateral", ":dyn")
-    return pd.DataFrame(rows)
+    table = with_item_columns(pd.DataFrame(rows))
+    _label_interface_items(table, selected_interfaces(cfg.model.vehicle))
+    derived = derived_item_rows(cfg.model.vehicle, interfaces)
+    for r in derived:
+        dim = r.pop("dimension")
+        r["unit"] = "g" if dim == "g" else system.label(dim)
+    if derived:
+        table = pd.concat([table, pd.DataFrame(derived, columns=table.columns)],
+                          ignore_index=True)
+    return table
+
+
+_PART_LABEL = {"total": "", "ps": ", pseudostatic part", "dyn": ", dynamic part"}
+_QUANTITY_LABEL = {"shear": "shear", "moment": "moment", "axial": "axial force (tension positive)"}
+
+
+def _label_interface_items(table: pd.DataFrame, interfaces: tuple) -> None:
+    """Fill ``interface`` and ``label`` of the model items at the vehicle's interfaces (the
+    shear, moment and axial force of the interface element at the interface node, their
+    parts), in place."""
+    for itf in interfaces:
+        mine = table["base"].isin([itf.shear, itf.moment, itf.axial])
+        table.loc[mine, "interface"] = itf.name
+        for idx in np.flatnonzero(mine.to_numpy()):
+            r = table.iloc[idx]
+            plane = "" if r["plane"] == "axial" else f"{r['plane']} "
+            table.iat[idx, table.columns.get_loc("label")] = (
+                f"{itf.label} {plane}{_QUANTITY_LABEL.get(r['quantity'], r['quantity'])}"
+                f"{_PART_LABEL.get(r['part'], '')}")
 
 
 def interface_items(vehicle: str) -> tuple:
@@ -522,6 +728,232 @@ def interface_items(vehicle: str) -> tuple:
         for q in ("V", "M", "P"):
             out.append(f"{q}_{itf.element_aft}_at{itf.node}")
     return tuple(out)
+
+
+# ---- interfaces as first-class outputs ----------------------------------------------------
+
+DIRECTIONS_DEG = tuple(range(0, 360, 5))
+"""Directions theta [deg] of the directional interface peaks ``X:dirNNN``, measured from
+the pitch axis toward yaw: ``pitch cos(theta) + yaw sin(theta)``. Their largest peak is
+within a factor cos(2.5 deg) of the resultant's (the 5-deg discretisation)."""
+
+ITEM_COLUMN_DEFAULTS = {"interface": "", "label": "", "components": "",
+                        "direction_deg": float("nan")}
+"""The interface columns of every ``items.parquet`` and their value for other items."""
+
+
+def with_item_columns(items: pd.DataFrame) -> pd.DataFrame:
+    """``items`` with the :data:`ITEM_COLUMN_DEFAULTS` columns it lacks, at their defaults."""
+    items = items.copy()
+    for col, default in ITEM_COLUMN_DEFAULTS.items():
+        if col not in items.columns:
+            items[col] = pd.Series([default] * len(items), index=items.index,
+                                   dtype=float if isinstance(default, float) else object)
+    return items
+
+
+@dataclass(frozen=True)
+class InterfaceOutputs:
+    """A selected interface of a liftoff campaign (``VehicleInfo.interfaces``).
+
+    Attributes
+    ----------
+    name, label : str
+        Interface name (``"atlas_centaur"``) and human label (``"Atlas/Centaur Sta 412"``).
+    node, element : str
+        Interface node and the element just aft of it; the loads are recovered at the node.
+    station : float
+        Station of the node [in, model station].
+    radius : float
+        Shell radius for the equivalent axial loads [length unit of the campaign system].
+    """
+
+    name: str
+    label: str
+    node: str
+    element: str
+    station: float
+    radius: float
+
+    @property
+    def base(self) -> str:
+        return f"{self.element}_at{self.node}"
+
+    @property
+    def shear(self) -> str:
+        return f"V_{self.base}"
+
+    @property
+    def moment(self) -> str:
+        return f"M_{self.base}"
+
+    @property
+    def axial(self) -> str:
+        return f"P_{self.base}"
+
+
+def selected_interfaces(vehicle: str, names=None, system=None) -> tuple:
+    """:class:`InterfaceOutputs` of ``names`` (None: every interface of the vehicle).
+
+    ``system``: the campaign unit system the radius is converted to (None: inches).
+    """
+    from mcloads.models.units import to_system
+
+    info = vehicle_info(vehicle)
+    names = tuple(info.interfaces) if names is None else tuple(names)
+    factor = 1.0 if system is None else to_system("in", system, "length")
+    out = []
+    for n in names:
+        itf = info.interfaces[n]
+        out.append(InterfaceOutputs(n, itf.label or n, itf.node, itf.element_aft,
+                                    float(itf.station_in), float(itf.radius_in) * factor))
+    return tuple(out)
+
+
+def load_factor_nodes(vehicle: str, interfaces: tuple) -> tuple:
+    """``(node, interface name or "")`` of the load-factor items: the interface nodes, then
+    the vehicle's payload nodes (``VehicleInfo.payload_nodes``); none without interfaces."""
+    if not interfaces:
+        return ()
+    out = {}
+    for itf in interfaces:
+        out.setdefault(itf.node, itf.name)
+    for n in vehicle_info(vehicle).payload_nodes:
+        out.setdefault(str(n), "")
+    return tuple(out.items())
+
+
+def acceleration_item(model, node: str) -> str | None:
+    """Name of ``model``'s acceleration output at ``node``, or None."""
+    for o in model.outputs:
+        if o.quantity == "acceleration" and str(o.node) == str(node):
+            return o.name
+    return None
+
+
+def interface_required_items(vehicle: str, interfaces: tuple) -> dict:
+    """Model items the interface outputs are computed from, per axis, always recovered.
+
+    ``{"longitudinal": (P items, acceleration items), "lateral": (V, M items, acceleration
+    items)}``. Raises InputError when a model lacks one of them.
+    """
+    from mcloads.models.errors import InputError
+
+    out = {}
+    for axis in ("longitudinal", "lateral"):
+        model = load_vehicle(vehicle, axis=axis, condition="pad")
+        names = []
+        for itf in interfaces:
+            names += [itf.axial] if axis == "longitudinal" else [itf.shear, itf.moment]
+        for node, _ in load_factor_nodes(vehicle, interfaces):
+            acc = acceleration_item(model, node)
+            if acc is None:
+                raise InputError(f"vehicle {vehicle!r} {axis} model", "an acceleration item at "
+                                 f"node {node} (for its load factors)", None, detail="missing")
+            names.append(acc)
+        missing = [n for n in names if n not in set(model.output_names)]
+        if missing:
+            raise InputError(f"vehicle {vehicle!r} {axis} model", "the interface load items",
+                             missing, detail="missing")
+        out[axis] = tuple(dict.fromkeys(names))
+    return out
+
+
+def derived_item_rows(vehicle: str, interfaces: tuple) -> list:
+    """Item-table rows of the derived interface items, in table order.
+
+    Per interface ``X`` = ``{E}_at{N}``: ``V_X:res``, ``M_X:res`` (resultant magnitude at
+    the same instant), ``PEQ_X:comp`` / ``PEQ_X:tens`` (``P -+ 2 M_res / R``), the
+    directional peaks ``M_X:dirNNN`` and ``V_X:dirNNN`` (:data:`DIRECTIONS_DEG`); then per
+    load-factor node ``n`` (:func:`load_factor_nodes`): ``N_n`` (axial, ``1 + a_x / g``),
+    ``N_n:pitch``, ``N_n:yaw`` (``a / g``), ``N_n:lat`` (resultant). ``dimension`` is the
+    unit dimension (``"g"`` for load factors).
+    """
+    lat = load_vehicle(vehicle, axis="lateral", condition="pad")
+    rows = []
+
+    def row(item, base, quantity, axis, plane, node, station, element, interface, label,
+            dimension, components="", direction=float("nan")):
+        rows.append({"item": item, "base": base, "quantity": quantity, "axis": axis,
+                     "plane": plane, "part": "total", "node": str(node),
+                     "station": float(station), "element": element, "dimension": dimension,
+                     "interface": interface, "label": label, "components": components,
+                     "direction_deg": float(direction)})
+
+    for itf in interfaces:
+        where = (itf.node, itf.station, itf.element, itf.name)
+        for base, what, dim in ((itf.shear, "shear", "force"), (itf.moment, "moment", "moment")):
+            row(f"{base}:res", base, what, "lateral", "resultant", *where,
+                f"{itf.label} resultant {what} (pitch/yaw magnitude at the same instant)", dim,
+                components=f"{base}:pitch;{base}:yaw")
+        for side, sign, note in (("comp", "-", "compression side"), ("tens", "+", "tension side")):
+            row(f"PEQ_{itf.base}:{side}", itf.axial, "equivalent_axial", "combined", "combined",
+                *where, f"{itf.label} equivalent axial load, {note}: P {sign} 2 M_res/R, R = "
+                f"{itf.radius:g} (P tension positive: compression is negative)", "force")
+        for base, what, dim in ((itf.moment, "moment", "moment"), (itf.shear, "shear", "force")):
+            for deg in DIRECTIONS_DEG:
+                row(f"{base}:dir{deg:03d}", base, what, "lateral", "direction", *where,
+                    f"{itf.label} {what} in direction {deg} deg (pitch toward yaw)", dim,
+                    direction=deg)
+    groups = vehicle_info(vehicle).node_groups
+    for node, name in load_factor_nodes(vehicle, interfaces):
+        st = lat.node_station[node]
+        if name:
+            where_lab = f"{next(i.label for i in interfaces if i.name == name)} node {node}"
+        else:
+            grp = next((g for g, ns in groups.items() if node in ns), "payload")
+            where_lab = f"{grp} node {node}"
+        n = f"N_{node}"
+        row(n, n, "load_factor", "longitudinal", "axial", node, st, "", name,
+            f"{where_lab} axial load factor 1 + a_x/g (includes gravity: 1.0 at rest on the "
+            "pad, +x forward)", "g")
+        for plane in PLANES:
+            row(f"{n}:{plane}", n, "load_factor", "lateral", plane, node, st, "", name,
+                f"{where_lab} {plane} load factor a/g", "g")
+        row(f"{n}:lat", n, "load_factor", "lateral", "resultant", node, st, "", name,
+            f"{where_lab} lateral load factor sqrt(pitch^2 + yaw^2) at the same instant", "g",
+            components=f"{n}:pitch;{n}:yaw")
+    return rows
+
+
+def derived_item_names(vehicle: str, interfaces: tuple) -> tuple:
+    """Names of the derived interface items (:func:`derived_item_rows`)."""
+    return tuple(r["item"] for r in derived_item_rows(vehicle, interfaces))
+
+
+def _direction_cosines(degrees) -> tuple:
+    """``cos``, ``sin`` of ``degrees`` in [0, 180), exact (0, 1) at 0 and 90 deg, so those
+    peaks are bitwise the pitch / yaw extrema. (theta + 180 deg is the exact negative.)"""
+    d = np.asarray(degrees, dtype=float)
+    c, s = np.cos(np.deg2rad(d)), np.sin(np.deg2rad(d))
+    c[d == 90.0], s[d == 0.0] = 0.0, 0.0
+    c[d == 0.0], s[d == 90.0] = 1.0, 1.0
+    return c, s
+
+
+def _half_turn(degrees) -> tuple:
+    """For each direction, ``(index of theta - 180 deg, True)`` when it is in the list,
+    else ``(own index, False)``: the second half turn is the first negated,
+    ``pitch cos(theta + pi) + yaw sin(theta + pi) = -(pitch cos(theta) + yaw sin(theta))``."""
+    index = {d: i for i, d in enumerate(degrees)}
+    return tuple((index[d - 180], True) if d >= 180 and d - 180 in index else (i, False)
+                 for i, d in enumerate(degrees))
+
+
+def _mirrored(ext: Extrema, src: np.ndarray, neg: np.ndarray) -> Extrema:
+    """Extrema of rows ``src`` of ``ext``, negated where ``neg``: the max of ``-x`` is
+    ``-min(x)`` at the first occurrence of the min (bitwise the direct reduction)."""
+    mx, mn, tmx, tmn = (a[:, src] for a in (ext.max, ext.min, ext.t_max, ext.t_min))
+    return Extrema(np.where(neg, -mn, mx), np.where(neg, -mx, mn), np.where(neg, tmn, tmx),
+                   np.where(neg, tmx, tmn))
+
+
+def _history_extrema(x: np.ndarray, t: np.ndarray) -> Extrema:
+    """First-occurrence extrema over time of ``x`` (n_items, n_steps) at times ``t`` [s],
+    as one case's :class:`Extrema` (shape (1, n_items))."""
+    i_max, i_min = np.argmax(x, axis=1), np.argmin(x, axis=1)
+    r = np.arange(x.shape[0])
+    return Extrema(x[r, i_max][None], x[r, i_min][None], t[i_max][None], t[i_min][None])
 
 
 # event -> (module, function) building that event's batch context (campaign.dispatch
@@ -556,13 +988,21 @@ def build_liftoff_context(cfg: CampaignConfig, fail_cases=()) -> LiftoffContext:
     lateral_dofs = tuple(sorted({f"{d.split(':')[0]}:{LATERAL_DOF_MAP[p][d.split(':')[1]][0]}"
                                  for p in PLANES for d in lateral_in[p]
                                  if d.split(":")[1] in LATERAL_DOF_MAP[p]}))
-    axial = build_axis(cfg, "longitudinal", axial_dofs)
-    lateral = build_axis(cfg, "lateral", lateral_dofs)
+    interfaces = selected_interfaces(cfg.model.vehicle, cfg.outputs.interfaces, cfg.system)
+    required = interface_required_items(cfg.model.vehicle, interfaces)
+    axial = build_axis(cfg, "longitudinal", axial_dofs, required["longitudinal"])
+    lateral = build_axis(cfg, "lateral", lateral_dofs, required["lateral"])
     weight = float(np.sum(np.diag(axial.mass)) * cfg.system.gravity)
     spec = spec.with_vehicle_weight(weight)
     parts = interface_items(cfg.model.vehicle)
-    items = _item_table(cfg, axial, lateral, parts)
+    items = _item_table(cfg, axial, lateral, parts, interfaces)
+    lf_nodes = load_factor_nodes(cfg.model.vehicle, interfaces)
+    accel = {node: {"longitudinal": acceleration_item(axial.pad, node),
+                    "lateral": acceleration_item(lateral.pad, node)} for node, _ in lf_nodes}
     return LiftoffContext(cfg=cfg, spec=spec, axial=axial, lateral=lateral,
                           axial_dofs=axial_dofs, lateral_dofs=lateral_in, items=items,
                           parts_items=parts, history_items=tuple(cfg.outputs.histories),
-                          fail_cases=frozenset(int(c) for c in fail_cases))
+                          fail_cases=frozenset(int(c) for c in fail_cases),
+                          interfaces=interfaces,
+                          derived_items=derived_item_names(cfg.model.vehicle, interfaces),
+                          load_factor_nodes=lf_nodes, accel_names=accel)

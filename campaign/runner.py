@@ -7,6 +7,17 @@ complete batches; the remaining cases are re-batched with the current batch size
 parts numbered after the highest part present, so a resumed or extended campaign (more
 ``cases`` with random sampling) may use another batch size. The run refuses to continue
 when the recorded config hash differs from the current one unless ``force=True``.
+
+Early stop (``[statistics] stop``, :class:`~mcloads.campaign.config.StopConfig`): at the
+case-id prefixes N = min_cases, min_cases + every, ..., as soon as every case with id < N is
+complete (whatever order the batches complete in), the monitored design values are computed
+on that prefix (:class:`~mcloads.campaign.statistics.convergence.StopMonitor`); at the first
+N where they have converged the queued batches are cancelled, those in flight discarded,
+and ``DIR/stop.json`` records ``stopped_at = N``: from then on the campaign is the prefix
+[0, N) for every reader (:meth:`CampaignStore.case_limit`). Resuming a stopped campaign
+with the same stop option runs nothing (more ``--cases`` too: the decision on the prefixes
+is the same, so it stops at the same N); with another stop option (``--force``, the option
+is part of the config hash) or none, the record is dropped and the rule re-evaluated.
 """
 
 from __future__ import annotations
@@ -18,6 +29,9 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
+import pandas as pd
 
 from mcloads.models.errors import InputError
 
@@ -89,12 +103,16 @@ class RunSummary:
     resumed_cases: int = 0   # cases found complete (or failed) in the directory at start
     run_cases: int = 0       # cases dispatched by this run
     failures: list = field(default_factory=list)  # (case_id, error) of every failed case
+    stopped_at: int | None = None  # early stop: the campaign is the case-id prefix [0, N)
+    stop_line: str = ""
 
     def lines(self) -> list[str]:
         rate = (self.done / self.seconds) if self.seconds > 0 else 0.0
         out = [f"mcloads: campaign {'(SMOKE RUN) ' if self.smoke else ''}finished in "
                f"{self.seconds:.1f} s: {self.done} of {self.cases} cases done, "
                f"{self.failed} failed ({rate:.1f} cases/s)"]
+        if self.stop_line:
+            out.append(self.stop_line)
         if self.resumed_cases or self.skipped_batches:
             out.append(f"mcloads: resumed: {self.resumed_cases} cases of "
                        f"{self.skipped_batches} completed batches were kept, "
@@ -182,21 +200,38 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
     # (with another OPENBLAS_NUM_THREADS) then builds bitwise the same models.
     context = build_campaign_context(cfg, build_context)
 
+    rule = cfg.statistics.stop
     with _store_errors(out_dir):
         if resuming:
             store.clean_incomplete()  # parts of a batch a killed run left half written
+        prior = store.read_stop()  # StoreError when unreadable
+        if prior is not None and (rule is None or prior.get("rule") != rule.as_dict()):
+            store.clear_stop()  # another stop option, or none: the rule decides again
+            prior = None
         store.write_config(campaign_record(cfg, smoke))
         context.write_static_outputs(store)
         complete_batches = len(store.completed_batches())
         done_cases = {c for c in store.completed_cases() if 0 <= c < cfg.cases}
         first_part = store.next_part()
-    remaining = [c for c in range(cfg.cases) if c not in done_cases]
+    stop = _EarlyStop(cfg, store, context, done_cases) if rule is not None and prior is None \
+        else None
+    stopped_at = prior["stopped_at"] if prior is not None else None
+    stop_line = (f"mcloads: campaign stopped early at N = {stopped_at} ({store.stop_path.name}: "
+                 f"{prior.get('reason', '')}); nothing to run: the campaign is cases 0 .. "
+                 f"{stopped_at - 1}" if prior is not None else "")
+    if stop is not None:
+        with _store_errors(out_dir):
+            if stop.advance(()):  # a resumed campaign may have converged already
+                stopped_at, stop_line = stop.n, stop.line()
+    remaining = [c for c in range(cfg.cases) if c not in done_cases
+                 and (stopped_at is None or c < stopped_at)]
     todo = batch_cases(remaining, cfg.run.batch_size, first=first_part)
     progress = Progress(cfg.cases, done=len(done_cases), stream=progress_stream)
     timings: dict[str, float] = {}
     units = context.extrema_units()
 
-    def on_result(out: BatchOutput) -> None:
+    def on_result(out: BatchOutput) -> bool:
+        nonlocal stopped_at, stop_line
         with _store_errors(out_dir):
             store.write_batch(out.batch, out.extrema, out.events, out.failures, units)
         for k, v in out.seconds.items():
@@ -204,6 +239,12 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
         progress.update(len(set(out.extrema["case_id"])) + len(out.failures))
         if after_write is not None:
             after_write(out)
+        if stop is not None and stopped_at is None:
+            with _store_errors(out_dir):
+                if stop.advance([out]):
+                    stopped_at, stop_line = stop.n, stop.line()
+                    return True
+        return False
 
     try:
         dispatcher.run(context, todo, on_result)
@@ -212,14 +253,103 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
     with _store_errors(out_dir):
         failures = store.gather_failures()
         ext = store.read_extrema(items=[context.first_item()])
-    done = int(ext["case_id"][ext["case_id"] < cfg.cases].nunique()) if len(ext) else 0
-    failures = failures[failures["case_id"] < cfg.cases] if len(failures) else failures
-    return RunSummary(out_dir=out_dir, cases=cfg.cases, done=done, failed=len(failures),
+    n_cases = cfg.cases if stopped_at is None else min(cfg.cases, stopped_at)
+    done = int(ext["case_id"][ext["case_id"] < n_cases].nunique()) if len(ext) else 0
+    failures = failures[failures["case_id"] < n_cases] if len(failures) else failures
+    return RunSummary(out_dir=out_dir, cases=n_cases, done=done, failed=len(failures),
+                      stopped_at=stopped_at, stop_line=stop_line,
                       skipped_batches=complete_batches, seconds=time.monotonic() - t0,
                       smoke=smoke, timings=timings, resumed_cases=len(done_cases),
                       run_cases=len(remaining),
                       failures=[(int(c), str(e)) for c, e in
                                 zip(failures.get("case_id", []), failures.get("error", []))])
+
+
+class _EarlyStop:
+    """The ``[statistics] stop`` rule during a run: feeds the case-id prefixes to a
+    :class:`~mcloads.campaign.statistics.convergence.StopMonitor` as they complete and
+    writes ``DIR/stop.json`` when it stops.
+
+    Only the per-case extrema of the monitored items are kept in memory (of every item until
+    the first checkpoint when no item names an interface). Completion order never matters:
+    a checkpoint N is evaluated once every case id < N is complete (done or failed), and the
+    checkpoints in increasing order.
+    """
+
+    def __init__(self, cfg: CampaignConfig, store: CampaignStore, context, done_cases):
+        from .statistics.convergence import StopMonitor, interface_item_names
+
+        rule = cfg.statistics.stop
+        items = getattr(context, "items", None)
+        key = "item" if items is not None and "item" in items.columns else "name"
+        all_items = [str(n) for n in items[key]] if items is not None else []
+        self.rule, self.store = rule, store
+        self.monitor = StopMonitor(rule.tolerance, rule.checkpoints, rule.every, rule.min_cases,
+                                   cfg.cases, interface_item_names(items), all_items,
+                                   cfg.statistics.probability, cfg.statistics.confidence)
+        self.done = set(int(c) for c in done_cases)
+        self.below = 0  # every case id < below is complete
+        self.frames = []
+        if self.done:  # resumed cases
+            keep = self.monitor.items or None
+            ext = store.read_extrema(items=keep)
+            self.frames.append(ext[ext["case_id"] < cfg.cases])
+        self.n: int | None = None
+
+    def _frame_for(self, items, n):
+        df = pd.concat(self.frames, ignore_index=True) if self.frames else \
+            pd.DataFrame(columns=["case_id", "item", "max", "min"])
+        if self.monitor.items:  # the monitored items are known: keep only theirs
+            df = df[df["item"].isin(self.monitor.items)]
+        self.frames = [df]
+        df = df[(df["case_id"] < n) & df["item"].isin(items)]
+        if not len(df):
+            return np.empty((0, len(items))), np.empty((0, len(items)))
+        wide = df.pivot(index="case_id", columns="item", values=["max", "min"]).sort_index()
+        return (wide["max"].reindex(columns=items).to_numpy(dtype=float),
+                wide["min"].reindex(columns=items).to_numpy(dtype=float))
+
+    def advance(self, outputs) -> bool:
+        """Take finished batches; evaluate every checkpoint whose prefix is now complete.
+        True when the rule stops (``self.n`` = N_stop, ``DIR/stop.json`` written)."""
+        for out in outputs:
+            ids = [int(c) for c in out.extrema["case_id"].unique()]
+            self.done.update(ids)
+            if len(out.failures):
+                self.done.update(int(c) for c in out.failures["case_id"])
+            ext = out.extrema
+            if self.monitor.items:
+                ext = ext[ext["item"].isin(self.monitor.items)]
+            self.frames.append(ext[["case_id", "item", "max", "min"]])
+        while self.below in self.done:
+            self.below += 1
+        for n in self.monitor.pending(self.below):
+            d = self.monitor.evaluate(n, self._frame_for)
+            if d.stop:
+                self.n = n
+                self.store.write_stop(self.record())
+                return True
+        return False
+
+    def reason(self) -> str:
+        r = self.rule
+        return (f"every monitored design value moved < {r.tolerance:g} over the last "
+                f"{r.checkpoints} checkpoints")
+
+    def line(self) -> str:
+        return (f"mcloads: early stop at N = {self.n}, {self.reason()} "
+                f"({len(self.monitor.value_names())} values: {len(self.monitor.items)} items x "
+                f"2 sides); the campaign is cases 0 .. {self.n - 1}")
+
+    def record(self) -> dict:
+        def num(x):
+            return None if not np.isfinite(x) else float(x)
+        return {"stopped_at": int(self.n), "reason": self.reason(), "rule": self.rule.as_dict(),
+                "items": list(self.monitor.items),
+                "checkpoints": [d.n for d in self.monitor.decisions],
+                "max_change": [num(d.max_change) for d in self.monitor.decisions],
+                "values": self.monitor.value_names(),
+                "history": [[num(v) for v in d.values] for d in self.monitor.decisions]}
 
 
 def build_campaign_context(cfg: CampaignConfig, build_context=None):

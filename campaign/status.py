@@ -21,6 +21,9 @@ def campaign_status(out_dir: Path) -> list[str]:
     if isinstance(total, bool) or not isinstance(total, int) or total < 0:
         raise InputError(f"{store.config_path}: [mcloads] cases", "the campaign's case count "
                          "(an integer >= 0, written by mcloads run)", total)
+    stopped = store.case_limit()  # an early stop: the campaign is the prefix [0, N_stop)
+    if stopped is not None:
+        total = min(total, stopped)
     ext = store.read_extrema()
     # resume works by case ids: count the ids of this campaign (an extension may be pending)
     done = int(ext["case_id"][ext["case_id"] < total].nunique()) if len(ext) else 0
@@ -36,6 +39,9 @@ def campaign_status(out_dir: Path) -> list[str]:
         f"of {total} ({'finished' if finished else 'running or interrupted'})",
         f"batches complete: {len(store.completed_batches())}",
     ]
+    if stopped is not None:
+        lines.append(f"early stop at N = {stopped}: {store.read_stop().get('reason', '')} "
+                     f"(cases with id >= {stopped} are not part of the results)")
     ev = store.read_events()
     lift = ev[ev["event"] == "liftoff"]["time"] if len(ev) else []
     if len(lift):

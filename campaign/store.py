@@ -12,6 +12,11 @@ Layout::
     DIR/items.parquet          the output items: name, quantity, axis, plane, node, station, unit
     DIR/model/                 mode tables and mode shapes for each model used
     DIR/histories/             full histories of named items for chosen cases
+    DIR/stop.json              an early stop ([statistics] stop): stopped_at = N_stop, reason
+
+After an early stop (``DIR/stop.json``) the campaign is the case-id prefix [0, N_stop):
+every reader here (extrema, events, failures, completed cases) leaves out the cases with
+id >= N_stop that batches still in flight at the stop may have written.
 
 Every file is written atomically (temporary file in the same directory, then
 ``os.replace``). A batch is complete when its ``extrema`` part exists; that part is
@@ -119,6 +124,10 @@ class CampaignStore:
     def config_path(self) -> Path:
         return self.root / "campaign.toml"
 
+    @property
+    def stop_path(self) -> Path:
+        return self.root / "stop.json"
+
     def part_path(self, kind: str, batch: int) -> Path:
         return self.root / kind / f"part-{batch:05d}.parquet"
 
@@ -164,6 +173,37 @@ class CampaignStore:
     def write_config(self, text: str) -> None:
         atomic_write_bytes(self.config_path, text.encode())
 
+    # ---- early stop ---------------------------------------------------------------
+    def read_stop(self) -> dict | None:
+        """The early-stop record (``stopped_at``, ``reason``, ``rule``, ...) or None.
+
+        An unreadable record is a :class:`StoreError` naming the file (never ignored: it
+        decides which cases are the campaign's)."""
+        if not self.stop_path.exists():
+            return None
+        try:
+            rec = json.loads(self.stop_path.read_text())
+            n = rec["stopped_at"]
+            if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+                raise ValueError(n)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise StoreError(str(self.stop_path), "an early-stop record written by mcloads "
+                             "run ({'stopped_at': N, ...})", None,
+                             detail=f"unreadable: {exc}; remove it to use every case") from None
+        return rec
+
+    def write_stop(self, record: dict) -> None:
+        """Record an early stop atomically (``record["stopped_at"]``: N_stop)."""
+        atomic_write_bytes(self.stop_path, json.dumps(record, indent=1, sort_keys=True).encode())
+
+    def clear_stop(self) -> None:
+        self.stop_path.unlink(missing_ok=True)
+
+    def case_limit(self) -> int | None:
+        """N_stop of an early-stopped campaign (only case ids < N_stop count), else None."""
+        rec = self.read_stop()
+        return None if rec is None else int(rec["stopped_at"])
+
     # ---- batches ----------------------------------------------------------------
     def completed_batches(self) -> set[int]:
         """Part numbers of the complete batches (their extrema part exists)."""
@@ -180,7 +220,8 @@ class CampaignStore:
             if _part_number(f) in complete:
                 done.update(int(c) for c in pq.read_table(f, columns=["case_id"])
                             .column("case_id").to_pylist())
-        return done
+        limit = self.case_limit()
+        return done if limit is None else {c for c in done if c < limit}
 
     def next_part(self) -> int:
         """The first part number after every part file present (of any kind)."""
@@ -238,6 +279,9 @@ class CampaignStore:
         if not files:
             return pd.DataFrame()
         frames = [pq.read_table(f, columns=columns).to_pandas() for f in files]
+        limit = self.case_limit()
+        if limit is not None:  # an early stop: the campaign is the prefix [0, N_stop)
+            frames = [f[f["case_id"] < limit] if "case_id" in f.columns else f for f in frames]
         frames = [f for f in frames if len(f)]
         if not frames:
             return pd.DataFrame(columns=columns) if columns else pd.DataFrame()

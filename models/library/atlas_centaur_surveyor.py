@@ -54,11 +54,29 @@ SLOSH_ATTACHMENT = {"76": "80", "77": "81", "78": "82", "79": "83"}
 
 @dataclass(frozen=True)
 class Interface:
-    """A structural interface: node, station [in] and the element just aft of it."""
+    """A structural interface: node, station [in], the element just aft of it, the shell
+    radius [in] and a human label.
+
+    Attributes
+    ----------
+    node : str
+        Interface node (the loads are recovered at this end of ``element_aft``).
+    station_in : float
+        Station of the node [in].
+    element_aft : str
+        The element just aft of the node (``"21-22"``).
+    radius_in : float
+        Radius of the cylindrical shell at the interface [in], for the equivalent axial
+        loads ``P -+ 2 M / R``.
+    label : str
+        Human name (``"Atlas/Centaur Sta 412"``).
+    """
 
     node: str
     station_in: float
     element_aft: str
+    radius_in: float = float("nan")
+    label: str = ""
 
 
 @dataclass(frozen=True)
@@ -80,6 +98,8 @@ class VehicleInfo:
         Grounded launcher node (``"71"``).
     interfaces : dict
         Name -> :class:`Interface`.
+    payload_nodes : tuple of str
+        Nodes of the payload whose load factors a campaign reports (the spacecraft group).
     node_groups : dict
         Subsystem label -> node ids (used for mode descriptions).
     notes : str
@@ -95,6 +115,7 @@ class VehicleInfo:
     launcher_node: str
     ground_node: str
     interfaces: dict
+    payload_nodes: tuple = ()
     node_groups: dict = field(default_factory=dict)
     notes: str = ""
 
@@ -134,10 +155,13 @@ INFO = VehicleInfo(
     gimbal_nodes={"booster": "64", "sustainer": "52"},
     launcher_node="70",
     ground_node=GROUND,
+    # R = 60 in at both interfaces: data/README.md, "R = 60 in for the 120-in-diameter
+    # Atlas, Centaur, interstage, adapter and fairing"
     interfaces={
-        "atlas_centaur": Interface("21", 412.0, "21-22"),
-        "centaur_surveyor": Interface("12", 173.0, "12-13"),
+        "atlas_centaur": Interface("21", 412.0, "21-22", 60.0, "Atlas/Centaur Sta 412"),
+        "centaur_surveyor": Interface("12", 173.0, "12-13", 60.0, "Centaur/Surveyor Sta 173"),
     },
+    payload_nodes=NODE_GROUPS["spacecraft"],
     node_groups=NODE_GROUPS,
     notes=("Lateral: S66 Tables 4.3/4.4 with recorded corrections; pad mode 1 is 0.41 Hz vs "
            "0.315 printed (open discrepancy). Longitudinal: illustrative, EA = 2 EI/R^2."),

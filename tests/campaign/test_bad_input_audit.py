@@ -156,10 +156,11 @@ def test_unknown_histories_and_pairs_are_errors(capsys, tmp_path):
 
 
 def test_item_not_monitored_is_named_as_such(capsys, tmp_path):
+    # not an interface item: the interface items are recorded whatever monitor says
     text = _with_outputs("liftoff", monitor=["M_21-22_at21:pitch"],
-                         histories=["M_12-13_at12:pitch"], pairs=[])
+                         histories=["M_13-14_at13:pitch"], pairs=[])
     code, err = validate(capsys, tmp_path, text)
-    assert code == 2 and "not monitored: 'M_12-13_at12:pitch'" in err
+    assert code == 2 and "not monitored: 'M_13-14_at13:pitch'" in err
 
 
 @pytest.mark.parametrize("event, monitor", [
