@@ -135,37 +135,92 @@ def select_histories(hist: pd.DataFrame, item_units, histories) -> tuple:
     return hist[cols], missing
 
 
-def governing_cases(out_dir: Path, top: int = 3) -> list[int]:
-    """Case ids of the worst cases of the top items (by |design bound|) per quantity.
+ITEM_COLUMNS = ("part", "interface", "direction_deg", "zero", "duplicate_of")
 
-    Only 'total' items govern: the pseudostatic / dynamic parts (``items.parquet``
-    column ``part`` = ``ps`` / ``dyn``) are excluded, as in the load report.
-    """
+
+def _governing_table(out_dir: Path) -> pd.DataFrame | None:
+    """statistics.parquet with the items.parquet columns governing needs (each optional:
+    ``part``, ``interface``, ``direction_deg``; ``zero``, ``duplicate_of`` when the
+    statistics lack them)."""
     path = Path(out_dir) / "statistics.parquet"
     if not path.exists():
-        return []
+        return None
     st = pd.read_parquet(path)
     items_path = Path(out_dir) / "items.parquet"
-    if "part" not in st.columns and items_path.exists():
+    if items_path.exists():
         try:
-            parts = pd.read_parquet(items_path, columns=["item", "part"])
-            st = st.merge(parts.drop_duplicates("item"), on="item", how="left")
+            it = pd.read_parquet(items_path)
+            cols = [c for c in ITEM_COLUMNS if c in it.columns and c not in st.columns]
+            if cols and "item" in it.columns:
+                st = st.merge(it[["item"] + cols].drop_duplicates("item"), on="item",
+                              how="left")
         except (KeyError, ValueError, OSError):
             pass
+    return st
+
+
+def distinct_totals(st: pd.DataFrame) -> pd.DataFrame:
+    """'total' items that are not numerically zero, not duplicates, not ``:dirNNN``."""
+    keep = pd.Series(True, index=st.index)
     if "part" in st.columns:
-        part = st["part"].fillna("").astype(str).replace("", "total")
-        st = st[part == "total"]
+        keep &= st["part"].fillna("").astype(str).replace("", "total") == "total"
+    if "zero" in st.columns:
+        keep &= ~st["zero"].fillna(False).astype(bool)
+    if "duplicate_of" in st.columns:
+        keep &= st["duplicate_of"].fillna("").astype(str).str.strip() == ""
+    if "direction_deg" in st.columns:
+        keep &= pd.to_numeric(st["direction_deg"], errors="coerce").isna()
+    keep &= ~st["item"].astype(str).str.contains(r":dir\d+$")
+    return st[keep]
+
+
+def interface_sides(item: str) -> tuple[str, ...]:
+    """Sides of an interface item in the report's interface table: magnitudes (``:res``,
+    ``:lat``, ``:resultant``) and ``PEQ_..:tens`` the max side, ``PEQ_..:comp`` the min
+    side, signed items both (compression first for axial forces)."""
+    if item.endswith(":comp"):
+        return ("min",)
+    if item.endswith((":res", ":lat", ":tens", ":resultant", ":resultant_eq")):
+        return ("max",)
+    return ("min", "max")
+
+
+def _governing_side(row) -> str:
+    dmax, dmin = row.get("design_max", np.nan), row.get("design_min", np.nan)
+    dmax = 0.0 if pd.isna(dmax) else abs(dmax)
+    dmin = 0.0 if pd.isna(dmin) else abs(dmin)
+    return "max" if dmax >= dmin else "min"
+
+
+def governing_cases(out_dir: Path, top: int = 3) -> list[int]:
+    """Case ids of the interface items' worst cases, then of the top internal items.
+
+    Interface items (``interface`` non-empty in statistics.parquet or items.parquet): the
+    case of the extreme on each side of each item (both sides: the interface table shows
+    compression and tension). Internal items: the worst case (governing side, by
+    |design bound|) of the top ``top`` items per quantity. Only distinct 'total' items
+    govern: the pseudostatic / dynamic parts (``part`` = ``ps`` / ``dyn``), numerically
+    zero items (``zero``), duplicates (``duplicate_of``) and directional ``:dirNNN`` items
+    are excluded, as in the load report.
+    """
+    st = _governing_table(out_dir)
+    if st is None or not len(st):
+        return []
+    st = distinct_totals(st)
     cases: list[int] = []
-    for _, grp in st.groupby("quantity", sort=True):
+
+    def add(c):
+        if pd.notna(c) and int(c) not in cases:
+            cases.append(int(c))
+    itf = st["interface"].fillna("").astype(str).str.strip() if "interface" in st.columns \
+        else pd.Series("", index=st.index)
+    for _, row in st[itf != ""].iterrows():
+        for side in interface_sides(str(row["item"])):
+            add(row.get(f"{side}_case"))
+    internal = st[itf == ""]
+    for _, grp in internal.groupby("quantity", sort=True):
         mag = np.maximum(grp["design_max"].abs().fillna(0), grp["design_min"].abs().fillna(0))
         order = mag.sort_values(ascending=False, kind="mergesort").index[:top]
         for _, row in grp.loc[order].iterrows():
-            dmax = row.get("design_max", 0)
-            dmin = row.get("design_min", 0)
-            dmax = 0.0 if pd.isna(dmax) else abs(dmax)
-            dmin = 0.0 if pd.isna(dmin) else abs(dmin)
-            side = "max" if dmax >= dmin else "min"
-            c = row.get(f"{side}_case")
-            if pd.notna(c) and int(c) not in cases:
-                cases.append(int(c))
+            add(row.get(f"{_governing_side(row)}_case"))
     return cases

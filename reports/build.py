@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from . import figures as F
+from . import interfaces as I
 from .data import CampaignData, load_campaign
 from .document import Document, Para
 from .fmt import integer, num, ordered_quantities, quantity_label, unit_label
@@ -183,12 +184,10 @@ def _totals(summary: pd.DataFrame) -> pd.DataFrame:
     return summary[part == "total"]
 
 
-def _governing(summary: pd.DataFrame, per_q: int) -> pd.DataFrame:
-    """Top ``per_q`` 'total' items per quantity (the rule of rerun.governing_cases)."""
-    summary = _totals(summary)
-    rows = [_top(summary, q, per_q) for q in ordered_quantities(summary["quantity"])]
-    rows = [r for r in rows if len(r)]
-    return pd.concat(rows) if rows else summary.head(0)
+def _governing(summary: pd.DataFrame, per_q: int, headline: bool = False) -> pd.DataFrame:
+    """The interface items first, then the top ``per_q`` distinct 'total' internal items
+    per quantity (the rule of rerun.governing_cases; see ``interfaces.governing``)."""
+    return I.governing(summary, per_q, headline=headline)
 
 
 def _case_of(row) -> tuple[float, float, float]:
@@ -261,7 +260,6 @@ def _provenance(doc, data: CampaignData, summary):
                        "failures.parquet).", ["Case", "Error"],
                   [(integer(r.case_id), str(r.error)) for r in f.itertuples()], ["r", "l"],
                   widths=[1, 8])
-    _warnings_box(doc, sec, data, summary)
     _unvalidated(doc, sec, data, summary)
     for n in data.notes:
         sec.blocks.append(Para(n, "note"))
@@ -399,17 +397,18 @@ def _warnings_box(doc, sec, data: CampaignData, summary: pd.DataFrame):
             "allows (the bound's model underestimates that tail; consider the OS bound "
             "with more cases, or another bound method): " + "; ".join(parts) + ".",
             "warn"))
-    gov = _governing(summary, GOVERNING_PER_Q)
+    gov = _governing(summary, GOVERNING_PER_Q, headline="table")
     rows = []
     for r in gov.itertuples():
         row = gov.loc[r.Index]
         ws = item_warnings(row, r.side)
         if ws:
             rows.append((quantity_label(r.quantity), r.item, r.side,
-                         "; ".join(fmt_warning(w) for w in ws)))
+                         "; ".join(dict.fromkeys(short_warning(w) for w in ws))))
     if rows:
-        doc.table(sec, "Governing items (Section 4) whose governing side carries a "
-                       "statistics warning.", ["Quantity", "Item", "Side", "Warnings"],
+        doc.table(sec, "Governing items (Section 'Governing cases') whose governing side "
+                       "carries a statistics warning (short form; full text in "
+                       "statistics.parquet column warnings).", ["Quantity", "Item", "Side", "Warnings"],
                   rows, ["l", "l", "l", "l"], widths=[1.1, 1.7, 0.45, 6])
 
 
@@ -591,44 +590,54 @@ def _governing_section(doc, data: CampaignData, summary, gov, html, pdf):
     sec = doc.subsection("governing-table", "Governing items and cases")
     has_bounds = np.isfinite(summary["design_max"]).any()
     basis = "largest |design bound|" if has_bounds else "largest |extreme| (no statistics)"
-    sec.blocks.append(Para(f"Top {GOVERNING_PER_Q} items per quantity by {basis}, "
+    has_itf = bool(I.interface_names(I.distinct(summary)))
+    sec.blocks.append(Para(("The interface items first (axial force P, resultant shear "
+                            "and moment and PEQ of each interface, on the governing side; "
+                            "all interface items are in Section 2), then the internal "
+                            "items: "
+                            if has_itf else "")
+                           + f"top {GOVERNING_PER_Q} items per quantity by {basis}, "
                            "total loads only (the pseudostatic 'ps' and dynamic 'dyn' parts "
                            "at the interfaces are listed in the Extrema section, never "
-                           "governing); the worst case is the case of the extreme on the "
-                           "governing side."))
+                           "governing), numerically zero and duplicate items left out; the "
+                           "worst case is the case of the extreme on the governing side. "
+                           "A design value flagged beyond-10x is shown as FLAGGED."))
+    _folded_note(sec, summary)
     steady = data.steady_state()
     if steady:
         sec.blocks.append(Para("Steady-state loads (ground winds): every extreme is the "
                                "steady-state response of its case (t_max = t_min = 0), so "
                                "no time of the extreme is listed."))
     illus = data.illustrative_axes()
-    rows = []
+    rows, flagged = [], []
     for r in gov.itertuples():
         row = gov.loc[r.Index]
         case, t, ext = _case_of(row)
         stored = "yes" if np.isfinite(case) and data.history_has(int(case), r.item) \
             else "no"
-        cells = [quantity_label(r.quantity), r.item, num(r.station), r.side,
-                 num(row.get(f"design_{r.side}")), _method_of(row, r.side), num(ext),
-                 integer(case)]
-        cells += ([] if steady else [num(t)]) + [r.unit or "-", stored,
-                                                 _flags(row, r.side, illus)]
+        fl = "; ".join(x for x in (_flags(row, r.side, illus), _flag_cell(row, r.side)) if x)
+        cells = [I.text(row, "interface") or "internal", quantity_label(r.quantity), r.item,
+                 num(r.station), r.side, _design_cell(row, r.side), _method_of(row, r.side),
+                 num(ext), integer(case)]
+        cells += ([] if steady else [num(t)]) + [r.unit or "-", stored, fl]
         rows.append(tuple(cells))
-    cols = ["Quantity", "Item", "Station [in]", "Side", "Design bound", "Bound method",
-            "Extreme", "Worst case"] + ([] if steady else ["Time [s]"]) + \
+        flagged.append(I.is_flagged(row, r.side))
+    cols = ["Interface", "Quantity", "Item", "Station [in]", "Side", "Design bound",
+            "Bound method", "Extreme", "Worst case"] + ([] if steady else ["Time [s]"]) + \
         ["Unit", "History", "Flags"]
-    align = ["l", "l", "r", "l", "r", "l", "r", "r"] + ([] if steady else ["r"]) + \
+    align = ["l", "l", "l", "r", "l", "r", "l", "r", "r"] + ([] if steady else ["r"]) + \
         ["l", "l", "l"]
-    widths = [1.1, 1.9, 0.8, 0.45, 1.0, 1.1, 1.0, 0.8] + ([] if steady else [0.7]) + \
-        [0.6, 0.6, 1.3]
+    widths = [0.9, 1.0, 1.8, 0.7, 0.45, 1.0, 1.1, 1.0, 0.7] + ([] if steady else [0.6]) + \
+        [0.55, 0.55, 1.3]
     doc.table(sec, "Governing items: design bound (with the method behind it, from "
                    "statistics.parquet design_method_*) and worst case (values in the unit "
                    "of the Unit column; History: the case's stored history holds the item; "
                    "Flags: items from an ILLUSTRATIVE model, statistics warnings on the "
-                   "governing side).", cols, rows, align, widths=widths)
+                   "governing side, design flags).", cols, rows, align, widths=widths,
+              flagged=flagged)
     _events_table(doc, sec, data)
     sec = doc.subsection("governing-histories", "Time histories of governing cases")
-    plotted = _governing(summary, PLOTTED_PER_Q)
+    plotted = _governing(summary, PLOTTED_PER_Q, headline=True)
     for r in plotted.itertuples():
         row = plotted.loc[r.Index]
         case, t, ext = _case_of(row)
@@ -802,10 +811,12 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
         f"Design bound: P = {st.get('probability', '?')}, confidence "
         f"{st.get('confidence', '?')}, design setting '{st.get('design', '?')}' "
         f"({_design_text(st.get('design', '?'))}); the method actually used for each bound "
-        "is in the Bound method column (statistics.parquet design_method_max/min). Chosen "
-        f"fit: the family chosen by the '{st.get('rule', '?')}' rule among "
-        f"{', '.join(st.get('families', []) or [])}; it describes the sample and is not "
-        "the basis of the bound unless the Bound method says so. OS bound: "
+        "is in the Bound method column (statistics.parquet design_method_max/min) and its "
+        "category in the Basis column (design_basis_max/min: order-statistic, fitted, "
+        "small-n, observed-extreme, component, none). Fit family: the family chosen by "
+        f"the '{st.get('rule', '?')}' rule among {', '.join(st.get('families', []) or [])}; "
+        "it produced the design value only where the Basis is 'fitted', otherwise it "
+        "describes the sample. OS bound: "
         "distribution-free order-statistic bound ('—' when N is too small). Magnitudes "
         "(resultants) have no min-side bound. Warnings in short form: 'k of n cases "
         "past the normal bound b (m expected)': more cases beyond the bound than P allows, "
@@ -816,7 +827,7 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
     for q in ordered_quantities(summary["quantity"]):
         top = _top(summary, q, TOP_N)
         u = unit_label(top["unit"].iloc[0] if len(top) else "")
-        rows = []
+        rows, flagged = [], []
         notes = []
         for r in top.itertuples():
             row = top.loc[r.Index]
@@ -827,26 +838,31 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
                 if first and illus and str(row.get("axis") or "") in illus:
                     name += " (ILLUSTRATIVE model)"
                 if mag and side == "min":
-                    rows.append(("", "min", "", "—", "—", "—", "—", "n/a (magnitude)", "—",
-                                 ""))
+                    rows.append(("", "min", "", "—", "—", "—", "—", "—", "n/a (magnitude)",
+                                 "—", ""))
+                    flagged.append(False)
                     continue
                 ws = item_warnings(row, side)
                 rows.append((name, side, integer(row.get("n")) if first else "",
                              num(row.get(f"mean_{side}")), num(row.get(f"std_{side}")),
                              str(row.get(f"fit_{side}") or "—"),
-                             num(row.get(f"design_{side}")), _method_of(row, side),
-                             num(row.get(f"os_bound_{side}")),
-                             "; ".join(short_warning(w) for w in ws)))
+                             _design_cell(row, side), _basis_of(row, side),
+                             _method_of(row, side), num(row.get(f"os_bound_{side}")),
+                             "; ".join([_flag_cell(row, side)] * bool(I.flags(row, side))
+                                       + [short_warning(w) for w in ws])))
+                flagged.append(bool(I.flags(row, side)))
         doc.table(sec, f"{quantity_label(q)}: statistics of the per-case extremes."
                   + _illus_note(data, top),
-                  ["Item", "Side", "n", f"Mean {u}", f"Std {u}", "Chosen fit",
-                   f"Design bound {u}", "Bound method", f"OS bound {u}", "Warnings"], rows,
-                  ["l", "l", "r", "r", "r", "l", "r", "l", "r", "l"],
-                  widths=[1.8, 0.4, 0.45, 0.95, 0.9, 0.8, 1.0, 1.0, 0.9, 3.0])
+                  ["Item", "Side", "n", f"Mean {u}", f"Std {u}", "Fit family",
+                   f"Design bound {u}", "Basis", "Bound method", f"OS bound {u}",
+                   "Flags / warnings"], rows,
+                  ["l", "l", "r", "r", "r", "l", "r", "l", "l", "r", "l"],
+                  widths=[1.8, 0.4, 0.45, 0.95, 0.9, 0.75, 1.0, 0.85, 1.0, 0.9, 2.6],
+                  flagged=flagged)
         for n_ in notes:
             sec.blocks.append(Para(n_, "note"))
 
-    gov = _governing(summary, PLOTTED_PER_Q)
+    gov = _governing(summary, PLOTTED_PER_Q, headline=True)
     sec = doc.subsection("statistics-distributions", "Distributions of governing items")
     ext = data.extrema_for(gov["item"].tolist())
     conv = data.convergence_for(gov["item"].tolist())
@@ -869,14 +885,21 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
                           f"{fit} fit's pdf is not drawn; dotted: its P-quantile where in "
                           "range)" if fit not in ("normal", "—") else ""))
         _fig(doc, sec, F.item_statistics(vals, row, r.side, r.unit, c),
-             f"{quantity_label(r.quantity)} {r.item}, {r.side} side (design bound "
-             f"{num(row.get(f'design_' + r.side))} {r.unit}, method: "
-             f"{_method_of(row, r.side)}; chosen fit: {fit}): {pdf_txt}"
+             f"{quantity_label(r.quantity)} {r.item}, {r.side} side (design value "
+             f"{_design_cell(row, r.side)} {r.unit}, basis {_basis_of(row, r.side)}, "
+             f"method {_method_of(row, r.side)}; fit family {fit}"
+             + {"fitted": ", the family of the design value's fitted rule",
+                "not recorded": "", "—": ""}.get(
+                 _basis_of(row, r.side),
+                 ", which describes the sample and is not the basis of the design value")
+             + f"): {pdf_txt}"
              + ", normal probability plot (straight line = normal), and convergence of "
              "mean, normal bound and OS bound with the number of cases (band: bootstrap)."
              + _illus_note(data, gov.loc[[r.Index]]), html, pdf)
 
-    sec = doc.subsection("statistics-ellipses", "Load ellipses")
+    _interface_convergence(doc, data, summary, html, pdf)
+    sec = doc.subsection("statistics-ellipses", "Load ellipses: normal-theory view of "
+                                                "per-case peaks (not time-consistent)")
     el = data.ellipses
     if el is None or not len(el):
         sec.blocks.append(Para("No ellipses (no [statistics] pairs or ellipses.parquet "
@@ -900,6 +923,12 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
                  "no confidence level) and its design points (Table above).", html, pdf)
             if row.get("warnings"):
                 sec.blocks.append(Para(str(row["warnings"]), "warn"))
+    if el is not None and len(el):
+        sec.blocks.append(Para(
+            "These ellipses fit a bivariate normal to each case's separate peaks of x and "
+            "y, which need not occur at the same instant: a normal-theory view, not a "
+            "time-consistent envelope (see the time-consistent design envelopes in the "
+            "interface section where envelopes.parquet exists).", "note"))
 
     sec = doc.subsection("statistics-sensitivity", "Sensitivity: top drivers")
     sens = data.sensitivity_for(gov["item"].tolist())
@@ -907,18 +936,45 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
         sec.blocks.append(Para("sensitivity.parquet not found or empty.", "note"))
         return
     rows = []
+    has_share = "share" in sens.columns
     for r in gov.itertuples():
         s = sens[(sens["item"] == r.item) & (sens["side"] == r.side)]
-        s = s.reindex(s["spearman"].abs().sort_values(ascending=False).index).head(3)
-        cells = []
+        s = s.assign(share_v=sensitivity_share(s))
+        s = s.sort_values("share_v", ascending=False, kind="mergesort").head(3)
+        first = True
         for x in s.itertuples():
-            cells += [str(x.input), f"{x.spearman:+.3f}"]
-        rows.append([r.item, r.side] + cells + ["", ""] * (3 - len(cells) // 2))
-    doc.table(sec, "Top three inputs by |Spearman rank correlation| ρ [-] with the "
-                   "governing side of each governing item.",
-              ["Item", "Side", "Driver 1", "ρ1", "Driver 2", "ρ2", "Driver 3", "ρ3"], rows,
-              ["l", "l", "l", "r", "l", "r", "l", "r"],
-              widths=[1.6, 0.4, 2.2, 0.55, 2.2, 0.55, 2.2, 0.55])
+            rho = _f(getattr(x, "spearman", np.nan))
+            rows.append((I.text(gov.loc[r.Index], "interface") or "internal" if first else "",
+                         r.item if first else "", r.side if first else "", str(x.input),
+                         str(getattr(x, "kind", "") or "numeric"),
+                         num(100.0 * x.share_v) if np.isfinite(x.share_v) else "—",
+                         f"{rho:+.3f}" if np.isfinite(rho) else "—"))
+            first = False
+    if not rows:
+        sec.blocks.append(Para("sensitivity.parquet holds no rows of the governing items.",
+                               "note"))
+        return
+    how = ("share of variance (sensitivity.parquet share: rho^2 for numeric inputs, eta^2 "
+           "for categorical ones)" if has_share else "share of variance estimated as ρ²")
+    doc.table(sec, f"Top three inputs per governing item (interface items first) by {how} "
+                   "[%], with the input's kind (numeric, categorical, derived) and its "
+                   "Spearman rank correlation ρ [-] where numeric ('—' for categorical "
+                   "inputs).",
+              ["Interface", "Item", "Side", "Driver", "Kind", "Share [%]", "ρ [-]"], rows,
+              ["l", "l", "l", "l", "l", "r", "r"],
+              widths=[0.9, 1.9, 0.4, 2.8, 0.9, 0.75, 0.65])
+
+
+def sensitivity_share(s: pd.DataFrame) -> pd.Series:
+    """Share of variance per sensitivity row: column ``share`` where given, else ``eta2``
+    (categorical), else the squared Spearman ρ."""
+    out = pd.Series(np.nan, index=s.index, dtype=float)
+    for c in ("share", "eta2"):
+        if c in s.columns:
+            out = out.fillna(pd.to_numeric(s[c], errors="coerce"))
+    if "spearman" in s.columns:
+        out = out.fillna(pd.to_numeric(s["spearman"], errors="coerce") ** 2)
+    return out
 
 
 ELLIPSE_POINTS = [("xpos", "max x"), ("xneg", "min x"), ("ypos", "max y"), ("yneg", "min y"),
@@ -964,6 +1020,261 @@ def _ellipse_table(doc, sec, el: pd.DataFrame, pairs: pd.DataFrame):
                    "of the Unit column, x / y).",
               ["Pair (x / y)", "Side", "Point", "x", "y", "|(x, y)|", "Unit"], rows,
               ["l", "l", "l", "r", "r", "r", "l"], widths=[2.6, 0.45, 1.0, 1.0, 1.0, 1.0, 1.1])
+
+
+# -- interface design loads (issue 12: the summary the report opens with) ------------------
+BASIS_TEXT = {"order-statistic": "order statistic (distribution-free)",
+              "fitted": "fitted rule", "small-n": "small-N fallback",
+              "observed-extreme": "observed extreme (rule was less extreme)",
+              "component": "raised to a component's design value", "none": "no value"}
+FLAG_TEXT = {I.BEYOND: "BEYOND 10x: |design - mean| > 10 |observed extreme - mean|",
+             "zero-item": "numerically zero item", "duplicate": "duplicate item"}
+
+
+def _basis_of(row, side: str) -> str:
+    b = I.text(row, f"design_basis_{side}")
+    if not b:
+        return "—" if not np.isfinite(_f(row.get(f"design_{side}"))) else "not recorded"
+    return b
+
+
+def _flag_cell(row, side: str) -> str:
+    return "; ".join(FLAG_TEXT.get(f, f) for f in I.flags(row, side))
+
+
+def _design_cell(row, side: str) -> str:
+    """The design value; a 'beyond-10x' value is never shown plain."""
+    v = num(row.get(f"design_{side}"))
+    return f"FLAGGED {v}" if I.is_flagged(row, side) else v
+
+
+def _pc(data: CampaignData) -> tuple[str, str]:
+    st = data.statistics_meta
+    cfg = data.config.get("statistics", {}) if isinstance(data.config, dict) else {}
+    return (str(st.get("probability", cfg.get("probability", 0.99865))),
+            str(st.get("confidence", cfg.get("confidence", 0.90))))
+
+
+def _item_label(row, prefix: str = "") -> str:
+    """'short label (item)': the items.parquet label without the block's common prefix
+    and its details (parenthesis, text after ':'), else the item name."""
+    lab = _short_label(I.text(row, "label"), prefix)
+    return f"{lab} ({row['item']})" if lab else str(row["item"])
+
+
+def _short_label(lab: str, prefix: str = "") -> str:
+    if prefix and lab.startswith(prefix):
+        lab = lab[len(prefix):]
+    return re.split(r" \(|:", lab, maxsplit=1)[0].strip(" ,")
+
+
+def _common_prefix(labels) -> str:
+    """The common leading words of the labels ('Atlas/Centaur Sta 412 ')."""
+    labels = [x for x in labels if x]
+    if len(labels) < 2:
+        return ""
+    pre = os.path.commonprefix(labels)
+    return pre[:pre.rfind(" ") + 1] if " " in pre else ""
+
+
+def _interface_title(summary: pd.DataFrame, name: str) -> str:
+    d = I.interface_items(summary, name)
+    st = pd.to_numeric(d.loc[d["kind"] != "N", "station"], errors="coerce").dropna() \
+        if len(d) else pd.Series(dtype=float)
+    return name + (f" (Sta {num(st.mode().iloc[0])} in)" if len(st) else "")
+
+
+INTERFACE_COLUMNS = ["Load", "Item", "Side", "Design value", "Unit", "Basis", "Method",
+                     "Flags", "Observed extreme", "Case", "Time [s]", "N"]
+
+
+def interface_table_rows(summary: pd.DataFrame, name: str) -> tuple[list, list[bool]]:
+    """The rows of interface ``name``'s design-load table (INTERFACE_COLUMNS) and which
+    are flagged."""
+    rows, flagged = [], []
+    irows = I.interface_rows(summary, name)
+    pre = _common_prefix([I.text(r, "label") for r, _ in irows])
+    for row, side in irows:
+        k = row["kind"]
+        rows.append((I.load_text(k, row, side), _item_label(row, pre), I.side_text(k, side),
+                     _design_cell(row, side), row.get("unit") or "-", _basis_of(row, side),
+                     _method_of(row, side), _flag_cell(row, side), num(row.get(side)),
+                     integer(row.get(f"{side}_case")), num(row.get(f"t_{side}")),
+                     integer(row.get("n"))))
+        flagged.append(bool(I.flags(row, side)))
+    return rows, flagged
+
+
+def _interfaces_section(doc, data: CampaignData, summary, html, pdf):
+    sec = doc.section("interfaces", "Interface design loads")
+    names = I.interface_names(I.distinct(summary))
+    if not names:
+        sec.blocks.append(Para(
+            "No interface items recorded (items.parquet has no interface column, or no "
+            "item names an interface): the governing tables below rank all items.", "note"))
+        return
+    p, c = _pc(data)
+    sec.blocks.append(Para(
+        f"Design value: the P = {p} / C = {c} bound of the per-case extremes of each side "
+        "(load sign; compression negative), from the design rule: the distribution-free "
+        "order-statistic bound where N allows it, else the calibrated fitted rule, below "
+        "that N a documented small-N fallback, and the observed extreme where the rule "
+        "gives a less extreme value (Basis and Method columns say which applied). "
+        "Observed extreme: the largest (max side) or smallest (min side) per-case extreme "
+        "with its case and time. Units in the Unit column; load factors in g."))
+    for name in names:
+        rows, flagged = interface_table_rows(summary, name)
+        if not rows:
+            continue
+        title = _interface_title(summary, name)
+        sub = doc.subsection("interface-" + re.sub(r"[^\w-]+", "-", name), title)
+        doc.table(sub, f"Design loads at interface {title}: axial force, resultant and "
+                       "per-plane shear and moment, equivalent axial loads and load factors "
+                       "(values in the unit of the Unit column; Basis: "
+                       "statistics.parquet design_basis_*; Method: design_method_*; "
+                       "highlighted rows carry a flag).",
+                  INTERFACE_COLUMNS, rows,
+                  ["l", "l", "l", "r", "l", "l", "l", "l", "r", "r", "r", "r"],
+                  widths=[1.3, 2.4, 0.8, 0.95, 0.55, 0.75, 0.9, 1.2, 0.95, 0.45, 0.55, 0.4],
+                  flagged=flagged)
+        _label_notes(sub, summary, name)
+        flagged_rows = [f"{r[1]} {r[2]}: {r[7]}" for r, fl in zip(rows, flagged) if fl]
+        if flagged_rows:
+            sub.blocks.append(Para(
+                "Flagged design values (shown with FLAGGED; not a plain design value, "
+                "review the item before use): " + "; ".join(flagged_rows) + ".", "warn"))
+    _envelopes_section(doc, data, summary, html, pdf)
+
+
+def _label_notes(sec, summary: pd.DataFrame, name: str):
+    """The items.parquet labels the table shortened, once each, in a note."""
+    d = I.interface_items(summary, name)
+    labs = [(str(r["item"]), I.text(r, "label")) for _, r in d.iterrows()]
+    pre = _common_prefix([x for _, x in labs])
+    full = [(i, x[len(pre):] if pre and x.startswith(pre) else x) for i, x in labs if x]
+    full = [(i, x) for i, x in full if x != _short_label(x)]
+    if full:
+        sec.blocks.append(Para(f"Item definitions ({pre.strip() or name}; items.parquet "
+                               "label): " + "; ".join(f"{i}: {x}" for i, x in full) + ".",
+                               "note"))
+
+
+ENVELOPE_TABLE_DIRS = (0, 45, 90, 135, 180, 225, 270, 315)
+
+
+def _envelope_points(env: pd.DataFrame) -> pd.DataFrame:
+    """The rows nearest 0, 45, ..., 315 deg (one each, distinct)."""
+    d = pd.to_numeric(env["direction_deg"], errors="coerce").to_numpy(float) % 360.0
+    idx = []
+    for a in ENVELOPE_TABLE_DIRS:
+        if not np.isfinite(d).any():
+            break
+        diff = np.abs((d - a + 180.0) % 360.0 - 180.0)
+        k = int(np.nanargmin(diff))
+        if diff[k] <= 22.5 and env.index[k] not in idx:
+            idx.append(env.index[k])
+    return env.loc[idx]
+
+
+def _envelopes_section(doc, data: CampaignData, summary, html, pdf):
+    env = data.envelopes()
+    if env is None or not len(env) or "base" not in env.columns:
+        return
+    sec = doc.subsection("interface-envelopes", "Time-consistent design envelopes")
+    p, c = _pc(data)
+    sec.blocks.append(Para(
+        "Bivariate design envelopes (envelopes.parquet): for each direction the load "
+        "component along it, pitch cos(theta) + yaw sin(theta) (theta from pitch toward "
+        "yaw), is taken at each time step of "
+        "each case (time-consistent: both components at the same instant), its per-case "
+        f"maximum bounded by the design rule (P = {p} / C = {c}); the design envelope joins "
+        "the design points (point_x = pitch, point_y = yaw: the vertex of the envelope "
+        "on each direction's support line) in order of direction, the observed envelope "
+        "the maxima over cases."))
+    groups = [(f"{b}" + (f" (interface {I.text(e.iloc[0], 'interface')})"
+                         if I.text(e.iloc[0], "interface") else ""),
+               e.sort_values("direction_deg", kind="mergesort"))
+              for b, e in env.groupby("base", sort=False)]
+    _fig(doc, sec, F.design_envelopes(groups),
+         "Design envelopes (solid; the design points point_x, point_y in order of "
+         "direction) and observed envelopes (dashed; maximum over cases) per base, in the "
+         "unit of each panel's axes; + the origin.", html, pdf)
+    for title, e in groups:
+        base = str(e["base"].iloc[0])
+        unit = str(e["unit"].iloc[0]) if "unit" in e.columns else ""
+        rows = []
+        for r in _envelope_points(e).itertuples():
+            rows.append((f"{float(r.direction_deg):g}", num(getattr(r, "design", np.nan)),
+                         str(getattr(r, "design_basis", "") or "—"),
+                         num(getattr(r, "observed", np.nan)),
+                         integer(getattr(r, "observed_case", np.nan)),
+                         num(getattr(r, "observed_time", np.nan)),
+                         num(getattr(r, "point_x", np.nan)),
+                         num(getattr(r, "point_y", np.nan)), integer(getattr(r, "n", np.nan))))
+        if rows:
+            u = unit_label(unit)
+            doc.table(sec, f"{title}: design points at 45 deg steps (envelopes.parquet; "
+                           f"values {u}).",
+                      ["Direction [deg]", f"Design {u}", "Basis", f"Observed {u}", "Case",
+                       "Time [s]", f"Point pitch {u}", f"Point yaw {u}", "N"], rows,
+                      ["r", "r", "l", "r", "r", "r", "r", "r", "r"],
+                      widths=[0.9, 1.0, 1.1, 1.0, 0.5, 0.6, 1.0, 1.0, 0.5])
+        ws = [str(w) for w in e.get("warnings", pd.Series(dtype=str)).dropna()
+              if str(w).strip()]
+        if ws:
+            sec.blocks.append(Para(f"{base}: " + "; ".join(dict.fromkeys(ws)), "warn"))
+
+
+def _interface_convergence(doc, data: CampaignData, summary, html, pdf):
+    """Design value against N with its band, one small-multiple figure per interface."""
+    names = I.interface_names(I.distinct(summary))
+    if not names:
+        return
+    heads = {n: I.headline_items(summary, n) for n in names}
+    items = sorted({str(i) for h in heads.values() for i in h["item"]})
+    conv = data.convergence_for(items) if items else None
+    if conv is None or not len(conv) or "statistic" not in conv.columns:
+        return
+    conv = conv[conv["statistic"] == "design"]
+    if not len(conv):
+        return
+    sec = doc.subsection("statistics-interface-convergence",
+                         "Convergence of the interface design values")
+    for name in names:
+        panels = []
+        for i in heads[name].index:
+            row = heads[name].loc[i]
+            for side in I.sides_of(row["kind"], row):
+                cc = conv[(conv["item"] == row["item"]) & (conv["side"] == side)]
+                if len(cc):
+                    panels.append((f"{I.load_text(row['kind'], row, side)} "
+                                   f"({row['item']}, {side})", row.get("unit", ""), cc))
+        if panels:
+            _fig(doc, sec, F.design_convergence(panels),
+                 f"Interface {_interface_title(summary, name)}: design value against the "
+                 "number of cases N (convergence.parquet statistic 'design'; band: lo-hi).",
+                 html, pdf)
+
+
+def _folded_note(sec, summary: pd.DataFrame, show: int = 8):
+    """Zero and duplicate items, once, compactly (they appear in no table)."""
+    zero, dup = I.folded(summary)
+    n_dir = int(I.is_directional(summary).sum())
+    parts = []
+    if zero:
+        parts.append(f"{integer(len(zero))} numerically zero items (no fit, no table): "
+                     + ", ".join(zero[:show]) + (f", and {integer(len(zero) - show)} more"
+                                                 if len(zero) > show else ""))
+    if dup:
+        parts.append(f"{integer(len(dup))} exact duplicates folded into the item they "
+                     "duplicate: " + ", ".join(f"{a} = {b}" for a, b in dup[:show])
+                     + (f", and {integer(len(dup) - show)} more" if len(dup) > show else ""))
+    if n_dir:
+        parts.append(f"{integer(n_dir)} directional :dirNNN items (in the design envelopes, "
+                     "not in per-item tables)")
+    if parts:
+        sec.blocks.append(Para("Items left out of the tables: " + "; ".join(parts)
+                               + " (all in statistics.parquet).", "note"))
 
 
 # -- event-specific sections ------------------------------------------------------------------
@@ -1118,14 +1429,20 @@ def build_document(data: CampaignData, html: bool = True, pdf: bool = True) -> D
                    footer=f"mcloads load report — {data.name}"
                           + (" — SMOKE RUN" if data.smoke else ""))
     _provenance(doc, data, summary)
+    _interfaces_section(doc, data, summary, html, pdf)
+    wsec = doc.section("warnings", "Statistics warnings")
+    _warnings_box(doc, wsec, data, summary)
+    if not wsec.blocks:
+        wsec.blocks.append(Para("No statistics warnings.", "note"))
     _model(doc, data, html, pdf)
     _inputs(doc, data, html, pdf)
-    gov = _governing(summary, GOVERNING_PER_Q)
+    gov = _governing(summary, GOVERNING_PER_Q, headline="table")
     _governing_section(doc, data, summary, gov, html, pdf)
     _combination_section(doc, data, html, pdf)
     _ground_winds_section(doc, data, summary)
-    _extrema_section(doc, data, summary, html, pdf)
-    _statistics_section(doc, data, summary, html, pdf)
+    shown = I.distinct(summary)          # per-item tables: distinct, non-zero items
+    _extrema_section(doc, data, shown, html, pdf)
+    _statistics_section(doc, data, shown, html, pdf)
     return doc
 
 

@@ -209,18 +209,29 @@ class CampaignData:
         if self.items is not None:
             meta = self.items[[c for c in ("item", "base", "quantity", "axis", "plane", "part",
                                            "node",
-                                           "station", "element", "unit")
+                                           "station", "element", "unit") + ITEM_EXTRA
                                if c in self.items.columns]]
+            # statistics.parquet's own zero / duplicate_of / interface win over items.parquet's
+            meta = meta.drop(columns=[c for c in STATS_FIRST if c in meta.columns
+                                      and c in s.columns])
             drop = [c for c in meta.columns if c in s.columns and c != "item"]
-            s = s.drop(columns=drop).merge(meta, on="item", how="left")
+            s = s.drop(columns=drop).merge(meta.drop_duplicates("item"), on="item",
+                                           how="left")
         for c in ("design_max", "design_min", "mean_max", "mean_min", "std_max", "std_min",
                   "os_bound_max", "os_bound_min", "max_case", "min_case", "t_max", "t_min"):
             if c not in s.columns:
                 s[c] = np.nan
         for c in ("quantity", "plane", "part", "unit", "fit_max", "fit_min", "warnings",
-                  "design_method_max", "design_method_min"):
+                  "design_method_max", "design_method_min", "design_basis_max",
+                  "design_basis_min", "design_flag_max", "design_flag_min", "interface",
+                  "label", "components", "duplicate_of"):
             if c not in s.columns:
                 s[c] = ""
+            elif c in NEW_TEXT:
+                s[c] = s[c].fillna("").astype(str)
+        s["zero"] = s["zero"].fillna(False).astype(bool) if "zero" in s.columns else False
+        s["direction_deg"] = pd.to_numeric(s["direction_deg"], errors="coerce") \
+            if "direction_deg" in s.columns else np.nan
         # magnitudes (resultants) are >= 0: their min side has no design meaning
         s["is_magnitude"] = is_magnitude(s)
         mag = s["is_magnitude"].to_numpy(bool)
@@ -319,6 +330,18 @@ class CampaignData:
             return None
         return pq.read_table(p, filters=[("item", "in", list(items))]).to_pandas()
 
+    def envelopes(self) -> pd.DataFrame | None:
+        """envelopes.parquet (time-consistent bivariate design envelopes), None if absent."""
+        p = self.root / "envelopes.parquet"
+        if not p.exists():
+            return None
+        try:
+            return pq.read_table(p).to_pandas()
+        except Exception as exc:  # a damaged optional file is reported, not fatal
+            self.notes.append(f"envelopes.parquet unreadable ({exc}): design envelopes not "
+                              "shown.")
+            return None
+
     def convergence_for(self, items) -> pd.DataFrame | None:
         p = self.root / "convergence.parquet"
         if not p.exists():
@@ -327,7 +350,12 @@ class CampaignData:
 
 
 MAGNITUDE_PLANES = ("resultant", "magnitude")
-MAGNITUDE_SUFFIXES = (":resultant", ":resultant_eq", ":magnitude", ":abs")
+MAGNITUDE_SUFFIXES = (":resultant", ":resultant_eq", ":magnitude", ":abs", ":res")
+# optional items.parquet columns (issue 12 contract; absent in older directories)
+ITEM_EXTRA = ("interface", "label", "components", "direction_deg", "zero", "duplicate_of")
+STATS_FIRST = ("zero", "duplicate_of", "interface")
+NEW_TEXT = ("design_basis_max", "design_basis_min", "design_flag_max", "design_flag_min",
+            "interface", "label", "components", "duplicate_of")
 
 
 def is_magnitude(s: pd.DataFrame) -> pd.Series:

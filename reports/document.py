@@ -25,6 +25,7 @@ class Table:
     align: list[str] | None = None     # 'l' or 'r' per column
     number: int = 0
     widths: list[float] | None = None  # relative widths for the PDF (optional)
+    flagged: list[bool] | None = None  # rows drawn highlighted (a flagged design value)
 
 
 @dataclass
@@ -68,10 +69,11 @@ class Document:
         self.sections.append(s)
         return s
 
-    def table(self, sec: Section, caption, columns, rows, align=None, widths=None) -> Table:
+    def table(self, sec: Section, caption, columns, rows, align=None, widths=None,
+              flagged=None) -> Table:
         self._tables += 1
         t = Table(caption, list(columns), [[str(c) for c in r] for r in rows], align,
-                  self._tables, widths)
+                  self._tables, widths, list(flagged) if flagged is not None else None)
         sec.blocks.append(t)
         return t
 

@@ -861,3 +861,109 @@ def ellipse(row: pd.Series, x: np.ndarray, y: np.ndarray) -> Figure:
         _axes_formatter(ax, "x")
         ax.xaxis.set_major_locator(MaxNLocator(4))
     return fig
+
+
+# -- interfaces ---------------------------------------------------------------------------
+def _panel_grid(n_panels: int, ncol: int, width: float, height: float, pad: float):
+    """A figure of ``n_panels`` small multiples, at most ``ncol`` per row, each
+    ``width`` x ``height`` in (``pad`` in for the figure title); (figure, flat axes)."""
+    ncol = min(ncol, n_panels)
+    nrow = int(np.ceil(n_panels / ncol))
+    fig = new_figure(width * ncol, height * nrow + pad)
+    return fig, np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
+
+
+def design_convergence(panels, ncol: int = 3) -> Figure | None:
+    """Small multiples of the design value against N with its band (one interface).
+
+    ``panels``: list of ``(title, unit, frame)``, frame with columns n, value, lo, hi
+    (convergence.parquet rows of statistic 'design'). None when no panel has points.
+    """
+    panels = [(t, u, c.sort_values("n", kind="mergesort")) for t, u, c in panels
+              if c is not None and len(c) and np.isfinite(
+                  pd.to_numeric(c["value"], errors="coerce")).any()]
+    if not panels:
+        return None
+    with matplotlib.rc_context(STYLE):
+        fig, axs = _panel_grid(len(panels), ncol, 3.5, 2.5, 0.4)
+        for ax, (title, unit, c) in zip(axs, panels):
+            n = pd.to_numeric(c["n"], errors="coerce").to_numpy(float)
+            v = pd.to_numeric(c["value"], errors="coerce").to_numpy(float)
+            lo = pd.to_numeric(c.get("lo", pd.Series(np.nan, index=c.index)),
+                               errors="coerce").to_numpy(float)
+            hi = pd.to_numeric(c.get("hi", pd.Series(np.nan, index=c.index)),
+                               errors="coerce").to_numpy(float)
+            ok = np.isfinite(lo) & np.isfinite(hi)
+            if ok.any():
+                ax.fill_between(n[ok], lo[ok], hi[ok], color="C0", alpha=0.2, lw=0,
+                                label="band (lo-hi)")
+            ax.plot(n, v, "-o", color="C0", ms=2.5, lw=1.0, label="design value")
+            ax.set_title(_short(title, 44), fontsize=8)
+            ax.set_xlabel("Number of cases N [-]")
+            ax.set_ylabel(f"Design value {unit_label(unit)}")
+            ax.yaxis.set_major_locator(MaxNLocator(5))
+            _axes_formatter(ax)
+        for ax in axs[len(panels):]:
+            ax.set_visible(False)
+        handles, labels = axs[0].get_legend_handles_labels()
+        if handles:
+            fig.legend(handles, labels, loc="outside lower center", ncol=2, frameon=False,
+                       fontsize=7)
+    return fig
+
+
+def _envelope_xy(env: pd.DataFrame, cx: str, cy: str):
+    x = pd.to_numeric(env[cx], errors="coerce").to_numpy(float)
+    y = pd.to_numeric(env[cy], errors="coerce").to_numpy(float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    return x[ok], y[ok]
+
+
+def _envelope_axes(ax, e: pd.DataFrame, title: str):
+    unit = str(e["unit"].iloc[0]) if "unit" in e.columns else ""
+    x, y = _envelope_xy(e, "point_x", "point_y")
+    ax.plot(np.r_[x, x[0]], np.r_[y, y[0]], color="C3", lw=1.4, label="design envelope")
+    if {"observed_point_x", "observed_point_y"} <= set(e.columns):
+        ox, oy = _envelope_xy(e, "observed_point_x", "observed_point_y")
+        if len(ox) >= 3:
+            ax.plot(np.r_[ox, ox[0]], np.r_[oy, oy[0]], color="C0", lw=1.0, ls="--",
+                    label="observed envelope (max over cases)")
+    ax.plot([0], [0], "+", color="k", ms=7)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel(f"Pitch component (0 deg) {unit_label(unit)}")
+    ax.set_ylabel(f"Yaw component (90 deg) {unit_label(unit)}")
+    ax.set_title(_short(title, 44), fontsize=8)
+    ax.xaxis.set_major_locator(MaxNLocator(4))
+    ax.yaxis.set_major_locator(MaxNLocator(5))
+    _axes_formatter(ax)
+    _axes_formatter(ax, "x")
+
+
+def design_envelopes(panels, ncol: int = 2) -> Figure | None:
+    """Time-consistent bivariate design envelopes (envelopes.parquet), one panel per base:
+    the design polygon (point_x, point_y in order of direction) and the observed envelope
+    (observed_point_x, observed_point_y), both closed. ``panels``: ``[(title, frame)]``."""
+    need = ("direction_deg", "point_x", "point_y")
+    ok = []
+    for title, e in panels:
+        if e is None or not len(e) or any(c not in e.columns for c in need):
+            continue
+        e = e.sort_values("direction_deg", kind="mergesort")
+        if len(_envelope_xy(e, "point_x", "point_y")[0]) >= 3:
+            ok.append((title, e))
+    if not ok:
+        return None
+    with matplotlib.rc_context(STYLE):
+        fig, axs = _panel_grid(len(ok), ncol, 3.9, 3.7, 0.3)
+        for ax, (title, e) in zip(axs, ok):
+            _envelope_axes(ax, e, title)
+        for ax in axs[len(ok):]:
+            ax.set_visible(False)
+        fig.legend(*axs[0].get_legend_handles_labels(), loc="outside lower center", ncol=2,
+                   frameon=False, fontsize=7)
+    return fig
+
+
+def design_envelope(env: pd.DataFrame, title: str) -> Figure | None:
+    """One base's design envelope (see :func:`design_envelopes`)."""
+    return design_envelopes([(title, env)], ncol=1)

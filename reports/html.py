@@ -35,6 +35,7 @@ th{background:#e9edf2;text-align:center;font-weight:600}
 td.r{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 td.l{text-align:left}
 tr:nth-child(even) td{background:#fafbfc}
+tr.flag td{background:#ffe1e1;color:#7a0010;font-weight:600}
 caption{caption-side:top;text-align:left;font-weight:600;padding:4px 0;font-size:13px}
 figure{margin:14px 0 18px}
 figure img{max-width:100%;height:auto;border:1px solid #e2e4e8}
@@ -58,9 +59,11 @@ def _table(t: Table) -> str:
            f"{escape(t.caption)}</caption><thead><tr>"]
     out += [f"<th>{escape(c)}</th>" for c in t.columns]
     out.append("</tr></thead><tbody>")
-    for row in t.rows:
-        out.append("<tr>" + "".join(f'<td class="{a}">{escape(v)}</td>'
-                                    for v, a in zip(row, align)) + "</tr>")
+    flags = t.flagged or [False] * len(t.rows)
+    for row, fl in zip(t.rows, flags):
+        out.append(('<tr class="flag">' if fl else "<tr>")
+                   + "".join(f'<td class="{a}">{escape(v)}</td>'
+                             for v, a in zip(row, align)) + "</tr>")
     out.append("</tbody></table>")
     return "".join(out)
 

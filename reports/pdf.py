@@ -189,8 +189,11 @@ def _table(lay: _Layout, t: Table):
             rest = len(cells) - k
             if rest < MIN_TAIL_ROWS and k - i > MIN_TAIL_ROWS:
                 k = max(i + 1, len(cells) - MIN_TAIL_ROWS)
-        for row, rh in zip(cells[i:k], heights[i:k]):
-            if shade % 2:
+        marks = t.flagged or [False] * len(cells)
+        for row, rh, fl in zip(cells[i:k], heights[i:k], marks[i:k]):
+            if fl:
+                lay.rect(MARGIN_X, lay.y + 0.02, sum(widths), rh, "#ffd9d9")
+            elif shade % 2:
                 lay.rect(MARGIN_X, lay.y + 0.02, sum(widths), rh, "#f4f6f8")
             shade += 1
             y0 = lay.y

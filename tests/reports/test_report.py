@@ -14,9 +14,10 @@ import pytest
 from mcloads.reports.build import build_report
 from mcloads.reports.fmt import num
 
-SECTION_IDS = ["provenance", "model", "inputs", "governing", "extrema", "statistics"]
-SECTION_TITLES = ["Title and provenance", "Model", "Inputs", "Governing cases", "Extrema",
-                  "Statistics"]
+SECTION_IDS = ["provenance", "interfaces", "warnings", "model", "inputs", "governing",
+               "extrema", "statistics"]
+SECTION_TITLES = ["Title and provenance", "Interface design loads", "Statistics warnings",
+                  "Model", "Inputs", "Governing cases", "Extrema", "Statistics"]
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +105,9 @@ def test_pdf_pages(built, pdftoppm, pdfinfo, tmp_path):
     info = subprocess.run([pdfinfo, str(built["pdf"])], capture_output=True, text=True,
                           timeout=60).stdout
     pages = int(re.search(r"Pages:\s+(\d+)", info).group(1))
-    assert 12 <= pages <= 40, pages
+    # issue 12 added the interface design-load tables, design envelopes, the interface
+    # convergence figure and the interface items' distributions (44 pages on the smoke run)
+    assert 12 <= pages <= 50, pages
     subprocess.run([pdftoppm, "-r", "30", "-png", str(built["pdf"]), str(tmp_path / "p")],
                    check=True, timeout=120)
     pngs = sorted(tmp_path.glob("p-*.png"))

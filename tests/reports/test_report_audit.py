@@ -98,8 +98,8 @@ def test_design_method_shown(copy_campaign, rewrite_statistics):
     html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
     assert "Bound method" in html and "GEV tolerance (pivot at fitted shape)" in html
     assert "brand-new-x" in html
-    assert re.search(rf"{re.escape(top['item'])}, {top['side']} side \(design bound "
-                     r"[^)]*method: GEV tolerance \(pivot at fitted shape", html)
+    assert re.search(rf"{re.escape(top['item'])}, {top['side']} side \(design value "
+                     r"[^)]*method GEV tolerance \(pivot at fitted shape", html)
     assert "histogram with the pdf of the chosen" in html   # the drawn pdf is the chosen fit's
     assert method_text("lognormal") == "lognormal tolerance"
     assert method_text("weibull-pivot") == "Weibull tolerance (pivot at fitted shape)"
@@ -117,8 +117,10 @@ def test_item_warning_summary(copy_campaign, rewrite_statistics):
     df.loc[tail, "warnings"] = w
     rewrite_statistics(d, df, t)
     html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
-    prov = html[html.index("Title and provenance", html.index("Contents") + 200):
-                html.index("2 Model", html.index("Contents") + 200)]
+    # the warnings box: its own section between the interface design loads and the model
+    body = html[html.index("Title and provenance", html.index("Contents") + 200):]
+    body = body[body.index("Statistics warnings"):]           # the section, not the TOC
+    prov = body[:re.search(r"\d+ Model", body).start()]
     assert re.search(r"cases past the design bound \([^)]*\): 5 items", prov)
     assert "5 items have more cases past their design bound" in prov
     assert all(str(df.loc[i, "item"]) in html for i in tail[:1])
@@ -182,7 +184,8 @@ def test_history_without_item_column(copy_campaign):
     tab = next(b for s in doc.sections for b in s.blocks
                if isinstance(b, Table) and b.caption.startswith("Governing items: design"))
     k = tab.columns.index("History")
-    r = next(r for r in tab.rows if r[1] == row["item"])
+    i = tab.columns.index("Item")             # issue 12: an Interface column leads
+    r = next(r for r in tab.rows if r[i] == row["item"])
     assert r[k] == "no"
 
 
@@ -218,7 +221,8 @@ def test_unvalidated_inputs_disclosed(audit_built, audit_html):
     from mcloads.reports.document import Table
     tab = next(b for s in doc.sections for b in s.blocks
                if isinstance(b, Table) and b.caption.startswith("Governing items: design"))
-    axial = [r for r in tab.rows if r[0] == "Axial force"]
+    q = tab.columns.index("Quantity")         # issue 12: an Interface column leads
+    axial = [r for r in tab.rows if r[q] == "Axial force"]
     assert axial and all("ILLUSTRATIVE" in r[-1] for r in axial)
 
 

@@ -86,8 +86,8 @@ def test_report_names_chosen_family(copy_campaign, rewrite_statistics):
     df.loc[sel, f"fit_{side}"] = "gev"
     rewrite_statistics(d, df, t)
     html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
-    assert re.search(rf"{re.escape(top['item'])}, {side} side \(design bound .{{0,200}}?chosen fit: "
-                     r"gev\): histogram with the pdf of the chosen gev fit", html)
+    assert re.search(rf"{re.escape(top['item'])}, {side} side \(design value .{{0,200}}?fit family "
+                     r"gev[^)]*\): histogram with the pdf of the chosen gev fit", html)
     row = load_campaign(d).item_summary().set_index("item").loc[top["item"]]
     fam, dist = F.chosen_fit_distribution(row, side)
     assert fam == "gev" and dist.dist.name == "genextreme"
