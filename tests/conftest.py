@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from small_campaign import SMALL_BATCH, SMALL_CASES, VENV_BIN, small_campaign_text  # noqa: F401
+from small_campaign import DEFAULT_CASES, SMALL_BATCH, SMALL_CASES, VENV_BIN, small_campaign_text  # noqa: F401
 
 
 @pytest.fixture(scope="session")
@@ -46,6 +46,23 @@ def reference_dir(small_config_path, tmp_path_factory) -> Path:
     summary = run_campaign(load_config(small_config_path), out, workers=0,
                            progress_stream=io.StringIO())
     assert summary.done == SMALL_CASES and summary.failed == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def default_campaign_dir(tmp_path_factory) -> Path:
+    """The embedded default liftoff campaign (``mcloads run`` with no config: 3.5 s, every
+    item) at 64 cases, run synchronously once per session, with its statistics written
+    (no bootstrap bands). Shared read-only by the end-to-end statistics tests."""
+    from mcloads.campaign.config import load_config
+    from mcloads.campaign.runner import run_campaign
+    from mcloads.campaign.statistics.campaign_stats import compute_campaign_statistics
+
+    out = tmp_path_factory.mktemp("default-campaign") / "run"
+    summary = run_campaign(load_config(None, overrides={"cases": DEFAULT_CASES}), out, workers=0,
+                           progress_stream=io.StringIO())
+    assert summary.done == DEFAULT_CASES and summary.failed == 0
+    compute_campaign_statistics(out, n_boot=0)
     return out
 
 

@@ -13,6 +13,7 @@ from importlib.resources import files
 from pathlib import Path
 
 SMALL_CASES = 24
+DEFAULT_CASES = 64  # the default campaign of the session fixture default_campaign_dir
 SMALL_BATCH = 8
 VENV_BIN = Path(sys.executable).parent
 
@@ -30,3 +31,23 @@ def small_campaign_text(cases: int = SMALL_CASES, batch_size: int = SMALL_BATCH)
     src, n = re.subn(r"^batch_size = \d+", f"batch_size = {batch_size}", src, flags=re.M)
     assert n == 1
     return src
+
+
+def design_value_problems(st) -> dict:
+    """Design values a loads engineer would not sign, per side, over the distinct non-zero
+    items of a statistics table: ``beyond`` (further than 10x the observed extreme from the
+    mean without the ``beyond-10x`` flag) and ``inside`` (less extreme than the observed
+    extreme). Both must be empty."""
+    import numpy as np
+
+    d = st[~st["zero"].astype(bool) & (st["duplicate_of"].fillna("") == "")]
+    out = {}
+    for side, sign in (("max", 1.0), ("min", -1.0)):
+        v, ext, mean = (d[c].to_numpy(float) for c in (f"design_{side}", side, f"mean_{side}"))
+        flagged = d[f"design_flag_{side}"].fillna("").str.contains("beyond-10x").to_numpy()
+        with np.errstate(invalid="ignore"):
+            beyond = (np.abs(v - mean) > 10.0 * np.abs(ext - mean)) & ~flagged
+            inside = sign * v < sign * ext
+        out[side] = {"beyond": list(d["item"][beyond]), "inside": list(d["item"][inside]),
+                     "no_value": list(d["item"][np.isnan(v)])}
+    return out

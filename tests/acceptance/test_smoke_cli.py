@@ -28,7 +28,7 @@ def test_smoke_run_through_the_cli(tmp_path):
     assert "finished in" in text and "cases/s" in text  # the CLI's own timing summary
     record = tomllib.loads((out / "campaign.toml").read_text())["mcloads"]
     assert record["smoke"] is True and record["cases"] == 16
-    for name in ("manifest.parquet", "items.parquet", "statistics.parquet", "ellipses.parquet",
+    for name in ("manifest.parquet", "items.parquet", "statistics.parquet", "ellipses.parquet", "envelopes.parquet",
                  "sensitivity.parquet", "convergence.parquet", "report.html", "report.pdf"):
         assert (out / name).exists(), name
     ext = pd.read_parquet(out / "extrema")
@@ -36,3 +36,12 @@ def test_smoke_run_through_the_cli(tmp_path):
     assert list((out / "histories").glob("case-*.parquet"))  # governing cases rerun
     html = (out / "report.html").read_text()
     assert "SMOKE RUN" in html
+    # what the smoke run hands a reviewer: no absurd and no unconservative design value, the
+    # interfaces' design loads first in the printed governing list (issue 12)
+    from small_campaign import design_value_problems
+
+    st = pd.read_parquet(out / "statistics.parquet")
+    for side, found in design_value_problems(st).items():
+        assert found == {"beyond": [], "inside": [], "no_value": []}, side
+    assert "interface atlas_centaur (Sta 412) design loads:" in text
+    assert text.index("interface atlas_centaur") < text.index("governing internal")

@@ -1,0 +1,39 @@
+"""What a loads engineer receives from the default campaign: signable design values, with
+the interfaces' design loads first (issue 12). The 16-case smoke run is checked in
+test_smoke_cli.py; larger runs by ``benchmarks/audit_design_values.py``."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from mcloads.campaign.statistics.campaign_stats import summary_lines
+from small_campaign import DEFAULT_CASES, design_value_problems
+
+
+def test_no_absurd_and_no_unconservative_design_value(default_campaign_dir):
+    st = pd.read_parquet(default_campaign_dir / "statistics.parquet")
+    assert int(st["n"].max()) == DEFAULT_CASES
+    problems = design_value_problems(st)
+    for side in ("max", "min"):
+        assert problems[side] == {"beyond": [], "inside": [], "no_value": []}, side
+    # the rule below N_FIT_MIN is the small-n one, and says so on every row
+    assert set(st.loc[~st["zero"], "design_basis_max"]) <= {"small-n", "observed-extreme", "component"}
+
+
+def test_governing_list_opens_with_the_interfaces_design_loads(default_campaign_dir):
+    st = pd.read_parquet(default_campaign_dir / "statistics.parquet")
+    lines = summary_lines({"statistics": st})
+    assert lines[1].strip() == "interface atlas_centaur (Sta 412) design loads:"
+    block = lines[2:lines.index("  interface centaur_surveyor (Sta 173) design loads:")]
+    first = [ln.split(":")[0].strip() for ln in block[:6]]
+    assert first[:2] == ["P_21-22_at21", "P_21-22_at21"]  # compression, then tension side
+    text = "\n".join(block)
+    for item in ("M_21-22_at21:res", "V_21-22_at21:res", "PEQ_21-22_at21:comp", "PEQ_21-22_at21:tens"):
+        assert f"{item}:" in text, item
+    by_item = st.set_index("item")
+    for ln in block[:6]:  # each line: design value, basis, observed extreme with case and time
+        name = ln.strip().split(": ")[0]
+        side = "min" if "(min," in ln else "max"
+        r = by_item.loc[name]
+        assert f"{r[f'design_{side}']:.4g}" in ln and f"case {int(r[f'{side}_case'])}" in ln
+        assert f"t = {r[f't_{side}']:.4g} s" in ln and r[f"design_basis_{side}"] in ln
