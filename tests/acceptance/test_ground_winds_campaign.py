@@ -79,3 +79,27 @@ def test_combine_with_liftoff_helper(campaign, tmp_path):
     assert res["mean"] == pytest.approx(g.mean() + x.mean())
     assert res["sigma"] == pytest.approx(np.hypot(g.std(ddof=1), x.std(ddof=1)))
     assert res["design"] == pytest.approx(res["mean"] + 3 * res["sigma"])
+
+
+def test_shipped_500_cases_design_values_floored_and_resultants_not_below_components(tmp_path):
+    """Issue 12: pad ground winds at the shipped 500 cases -- no design value below its observed
+    extreme, and a resultant magnitude's design value not below either component's own."""
+    from small_campaign import design_value_problems
+
+    out = tmp_path / "gw500"
+    cfg = load_config(str(EXAMPLE))
+    assert cfg.cases == 500
+    run_campaign(cfg, out, workers=0)
+    st = compute_campaign_statistics(out, n_boot=0, write=False)["statistics"]
+    assert int(st["n"].max()) == 500
+    for side, found in design_value_problems(st).items():
+        assert found == {"beyond": [], "inside": [], "no_value": []}, side
+    items = pd.read_parquet(out / "items.parquet").set_index("item")
+    by_item = st.set_index("item")
+    resultants = items[items["components"].fillna("") != ""]
+    assert len(resultants) >= 4
+    for name, row in resultants.iterrows():
+        design = by_item.loc[name, "design_max"]
+        for comp in row["components"].split(";"):
+            c = by_item.loc[comp]
+            assert design >= max(abs(c["design_max"]), abs(c["design_min"])), (name, comp)

@@ -69,7 +69,7 @@ def runs(tmp_path_factory):
     never = _config(tmp, NEVER, "never.toml")
     out["never"] = (run_campaign(never, tmp / "never", workers=0, progress_stream=io.StringIO()),
                     tmp / "never")
-    for name, workers, batch in (("sync", 0, 8), ("two", 2, 6)):
+    for name, workers, batch in (("sync", 0, 8), ("one", 1, 8), ("two", 2, 6)):
         cfg = _config(tmp, STOP, f"{name}.toml", batch_size=batch)
         out[name] = (run_campaign(cfg, tmp / name, workers=workers, progress_stream=io.StringIO()),
                      tmp / name)
@@ -87,7 +87,7 @@ def test_stop_never_triggering_runs_every_case(runs):
 def test_stop_n_is_the_independent_one_and_the_same_for_every_dispatch(runs):
     expected = _expected_stop(runs["never"][1], 0.3, 2, 8, 8, CASES)
     assert expected is not None and expected < CASES  # the option triggers on this campaign
-    for name in ("sync", "two"):
+    for name in ("sync", "one", "two"):
         summary, d = runs[name]
         assert summary.stopped_at == expected, name
         assert f"early stop at N = {expected}" in "\n".join(summary.lines())
@@ -102,13 +102,14 @@ def test_stop_n_is_the_independent_one_and_the_same_for_every_dispatch(runs):
 def test_statistics_of_a_stopped_campaign_identical_across_dispatch(runs):
     n_stop = runs["sync"][0].stopped_at
     a = compute_campaign_statistics(runs["sync"][1], n_boot=0)["statistics"]
-    b = compute_campaign_statistics(runs["two"][1], n_boot=0)["statistics"]
     assert int(a["n"].max()) == n_stop
-    pd.testing.assert_frame_equal(a, b, check_exact=True)
-    for s in ("max", "min"):
-        assert np.array_equal(a[f"design_{s}"].to_numpy(float), b[f"design_{s}"].to_numpy(float),
-                              equal_nan=True)
-        assert list(a[f"design_basis_{s}"]) == list(b[f"design_basis_{s}"])
+    for other in ("one", "two"):  # 1 and 2 Dask workers (other batch size) against in-process
+        b = compute_campaign_statistics(runs[other][1], n_boot=0)["statistics"]
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+        for s in ("max", "min"):
+            assert np.array_equal(a[f"design_{s}"].to_numpy(float), b[f"design_{s}"].to_numpy(float),
+                                  equal_nan=True)
+            assert list(a[f"design_basis_{s}"]) == list(b[f"design_basis_{s}"])
     # and equal to the statistics of the full (never-stopping) run cut to the same prefix
     cut = runs["tmp"] / "cut"
     shutil.copytree(runs["never"][1], cut)
