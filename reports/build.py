@@ -39,8 +39,10 @@ def _fig(doc, sec, fig, caption, html, pdf):
 
 def _design_text(design: str) -> str:
     """What the statistics' ``design`` setting means, for the report's reader."""
-    return {"auto": "order-statistic bound where N allows it, else the chosen fit family's "
-                    "P/C tolerance bound",
+    return {"auto": "the design rule: order-statistic bound where N allows it (1,705 cases at "
+                    "P99.865/90); from 100 cases the larger of the GEV pivot bound at the fitted "
+                    "shape and the normal tolerance bound; below 100 cases the normal tolerance "
+                    "bound (small-n); never less extreme than the observed extreme",
             "normal": "normal tolerance bound", "lognormal": "lognormal tolerance bound",
             "order-statistic": "order-statistic bound",
             "fit": "chosen fit's P-quantile (no confidence)",
@@ -241,8 +243,9 @@ def _provenance(doc, data: CampaignData, summary):
         ("Statistics: probability / confidence",
          f"{st.get('probability', data.config.get('statistics', {}).get('probability', '—'))}"
          f" / {st.get('confidence', data.config.get('statistics', {}).get('confidence', '—'))}"
-         + (f" (design bound: {_design_text(st['design'])}; fit rule: {st['rule']})"
-            if "design" in st and "rule" in st else "")),
+         + (f" (design bound: {_design_text(st['design'])}"
+            + (f"; family choice for the fit-tolerance bound: {st['rule']})" if st["design"] == "fit-tolerance"
+               else ")") if "design" in st and "rule" in st else "")),
         ("Items monitored", integer(len(summary))),
         ("Config source", str(rec.get("source", "—"))),
         ("Other versions", ", ".join(f"{k} {v}" for k, v in versions.items()
