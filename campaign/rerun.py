@@ -185,6 +185,15 @@ def interface_sides(item: str) -> tuple[str, ...]:
     return ("min", "max")
 
 
+def _headline(item: str, quantity) -> bool:
+    """The interface items the report's governing table shows and the reruns cover: the
+    axial force, the resultant shear and moment and the equivalent axial loads (the per-plane
+    components and load factors are in the interface table with their case and time)."""
+    if item.startswith("PEQ_") or item.endswith(":res"):
+        return True
+    return quantity == "axial" or (item.startswith("P_") and ":" not in item)
+
+
 def _governing_side(row) -> str:
     dmax, dmin = row.get("design_max", np.nan), row.get("design_min", np.nan)
     dmax = 0.0 if pd.isna(dmax) else abs(dmax)
@@ -196,8 +205,8 @@ def governing_cases(out_dir: Path, top: int = 3) -> list[int]:
     """Case ids of the interface items' worst cases, then of the top internal items.
 
     Interface items (``interface`` non-empty in statistics.parquet or items.parquet): the
-    case of the extreme on each side of each item (both sides: the interface table shows
-    compression and tension). Internal items: the worst case (governing side, by
+    axial force, resultant shear and moment and PEQ (:func:`_headline`), the case of the
+    extreme on each side the interface table shows (compression and tension for P). Internal items: the worst case (governing side, by
     |design bound|) of the top ``top`` items per quantity. Only distinct 'total' items
     govern: the pseudostatic / dynamic parts (``part`` = ``ps`` / ``dyn``), numerically
     zero items (``zero``), duplicates (``duplicate_of``) and directional ``:dirNNN`` items
@@ -215,6 +224,8 @@ def governing_cases(out_dir: Path, top: int = 3) -> list[int]:
     itf = st["interface"].fillna("").astype(str).str.strip() if "interface" in st.columns \
         else pd.Series("", index=st.index)
     for _, row in st[itf != ""].iterrows():
+        if not _headline(str(row["item"]), row.get("quantity")):
+            continue
         for side in interface_sides(str(row["item"])):
             add(row.get(f"{side}_case"))
     internal = st[itf == ""]

@@ -731,7 +731,9 @@ def _design_rule_subset(x, side, p, c, sub_items, sub_info, zero):
     of both sides when ``side`` is None (a dict side -> arrays)."""
     out, fam = {}, {}
     for s in SIDES:
-        r = design_values(x[s], s, p, c)
+        # the design value, basis and family only: no q_* average (five more fits per call,
+        # 41 calls per checkpoint with the bootstrap: 9 of 10 min at 2,000 cases)
+        r = design_values(x[s], s, p, c, q_estimator="rule")
         v = np.array(r.value, dtype=float)
         b = np.array(r.basis, dtype=object)
         f = np.array(r.family, dtype=object)
@@ -769,12 +771,21 @@ def _design_convergence_rows(items, info, X, p, c, rng, n_boot, level, sel, stat
     units = np.asarray(info["unit"], dtype=object)[np.asarray(sel)]
     q = [(1 - level) / 2, (1 + level) / 2]
     frames = []
-    for n in _design_checkpoints(X["max"].shape[0]):
+    from .design import N_FIT_MIN
+    from .tolerance import min_cases_for_max
+
+    ns = _design_checkpoints(X["max"].shape[0])
+    need = min_cases_for_max(p, c)
+    for n in ns:
         xs = {s: X[s][:n][:, cols] for s in SIDES}
         now = _design_rule_subset(xs, None, p, c, sub_items, sub_info, zero)
         lo = {s: np.full(len(sel), np.nan) for s in SIDES}
         hi = {s: np.full(len(sel), np.nan) for s in SIDES}
-        if rng is not None and n_boot > 0:
+        # bands where the rule is cheap (small-n, order statistic) and at the last prefix; the
+        # fitted prefixes between (GEV fits: 2 x n_boot per prefix, 7 of 10 min at 2,000
+        # cases) carry the value without a band
+        band = n == ns[-1] or not (N_FIT_MIN <= n < need)
+        if rng is not None and n_boot > 0 and band:
             idx = rng.integers(0, n, size=(n_boot, n))
             boot = {s: np.full((n_boot, len(sel)), np.nan) for s in SIDES}
             for b in range(n_boot):
