@@ -495,12 +495,7 @@ def combination_planes(comb: pd.DataFrame, ncol: int = 2) -> Figure | None:
             ax.yaxis.set_major_locator(MaxNLocator(5))
             _axes_formatter(ax)
             _axes_formatter(ax, "x")
-        for ax in axs[n:]:
-            ax.set_visible(False)
-        handles, labels = axs[0].get_legend_handles_labels()
-        if handles:
-            fig.legend(handles, labels, loc="outside lower center", ncol=4, frameon=False,
-                       fontsize=6.5)
+        _finish_panels(fig, axs, n, 4, 6.5)
     return fig
 
 
@@ -864,6 +859,16 @@ def ellipse(row: pd.Series, x: np.ndarray, y: np.ndarray) -> Figure:
 
 
 # -- interfaces ---------------------------------------------------------------------------
+def _finish_panels(fig, axs, n_used: int, legend_cols: int, fontsize: float) -> None:
+    """Hide the unused axes of a small-multiple grid; one legend below, outside the data."""
+    for ax in axs[n_used:]:
+        ax.set_visible(False)
+    handles, labels = axs[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=legend_cols, frameon=False,
+                   fontsize=fontsize)
+
+
 def _panel_grid(n_panels: int, ncol: int, width: float, height: float, pad: float):
     """A figure of ``n_panels`` small multiples, at most ``ncol`` per row, each
     ``width`` x ``height`` in (``pad`` in for the figure title); (figure, flat axes)."""
@@ -903,12 +908,7 @@ def design_convergence(panels, ncol: int = 3) -> Figure | None:
             ax.set_ylabel(f"Design value {unit_label(unit)}")
             ax.yaxis.set_major_locator(MaxNLocator(5))
             _axes_formatter(ax)
-        for ax in axs[len(panels):]:
-            ax.set_visible(False)
-        handles, labels = axs[0].get_legend_handles_labels()
-        if handles:
-            fig.legend(handles, labels, loc="outside lower center", ncol=2, frameon=False,
-                       fontsize=7)
+        _finish_panels(fig, axs, len(panels), 2, 7)
     return fig
 
 
@@ -957,10 +957,7 @@ def design_envelopes(panels, ncol: int = 2) -> Figure | None:
         fig, axs = _panel_grid(len(ok), ncol, 3.9, 3.7, 0.3)
         for ax, (title, e) in zip(axs, ok):
             _envelope_axes(ax, e, title)
-        for ax in axs[len(ok):]:
-            ax.set_visible(False)
-        fig.legend(*axs[0].get_legend_handles_labels(), loc="outside lower center", ncol=2,
-                   frameon=False, fontsize=7)
+        _finish_panels(fig, axs, len(ok), 2, 7)
     return fig
 
 
