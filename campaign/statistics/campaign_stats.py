@@ -725,10 +725,10 @@ def _design_plan(items, info, stats_df, sel):
     return cols, [items[j] for j in sub], sub_info, np.arange(len(sel)), zero
 
 
-def _design_rule_subset(x, side, p, c, sub_items, sub_info, zero):
-    """Design rule on the subset columns ``x``, zero items blanked, then the resultant
-    raise of statistics.parquet (:func:`_raise_resultants`); returns (value, basis, family)
-    of both sides when ``side`` is None (a dict side -> arrays)."""
+def _design_rule_subset(x, p, c, sub_items, sub_info, zero):
+    """Design rule on the subset columns ``x`` (side -> array), zero items blanked, then the
+    resultant raise of statistics.parquet (:func:`_raise_resultants`); returns a dict side ->
+    (value, basis, family)."""
     out, fam = {}, {}
     for s in SIDES:
         # the design value, basis and family only: no q_* average (five more fits per call,
@@ -778,7 +778,7 @@ def _design_convergence_rows(items, info, X, p, c, rng, n_boot, level, sel, stat
     need = min_cases_for_max(p, c)
     for n in ns:
         xs = {s: X[s][:n][:, cols] for s in SIDES}
-        now = _design_rule_subset(xs, None, p, c, sub_items, sub_info, zero)
+        now = _design_rule_subset(xs, p, c, sub_items, sub_info, zero)
         lo = {s: np.full(len(sel), np.nan) for s in SIDES}
         hi = {s: np.full(len(sel), np.nan) for s in SIDES}
         # bands where the rule is cheap (small-n, order statistic) and at the last prefix; the
@@ -789,7 +789,7 @@ def _design_convergence_rows(items, info, X, p, c, rng, n_boot, level, sel, stat
             idx = rng.integers(0, n, size=(n_boot, n))
             boot = {s: np.full((n_boot, len(sel)), np.nan) for s in SIDES}
             for b in range(n_boot):
-                rb = _design_rule_subset({s: xs[s][idx[b]] for s in SIDES}, None, p, c, sub_items,
+                rb = _design_rule_subset({s: xs[s][idx[b]] for s in SIDES}, p, c, sub_items,
                                          sub_info, zero)
                 for s in SIDES:
                     boot[s][b] = rb[s][0][pos]
