@@ -160,7 +160,7 @@ def test_read_op4_against_pyyeti_writer(tmp_path, sparse):
 
 def test_read_op4_errors(tmp_path):
     bad = tmp_path / "bad.op4"
-    bad.write_text(f"{1:8}{1:8}{1:8}{3:8}{'CPLX':8}1P,3E23.16\n")
+    bad.write_text(f"{1:8}{1:8}{1:8}{7:8}{'BADTYPE':8}1P,3E23.16\n")
     with pytest.raises(InputError, match="type"):
         read_op4(bad)
     bad.write_text(f"{1:8}{2:8}{1:8}{2:8}{'TRUNC':8}1P,3E23.16\n{1:8}{1:8}{2:8}\n")
