@@ -28,12 +28,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from scipy import special, stats
 
-from mcloads.models.errors import InputError, InputErrors
+from mcloads.models.errors import InputError, InputErrors, Problems  # noqa: F401 (Problems: re-exported)
 from mcloads.models.units import UnitError, UnitSystem, parse_quantity, to_system
 
 LABEL = "label"
@@ -48,33 +48,6 @@ def _clip_u(u) -> np.ndarray:
 
 
 # Validation helpers shared by the inputs modules -------------------------------------
-class Problems:
-    """Collects :class:`InputError` s of one validation pass and raises them together."""
-
-    def __init__(self):
-        self.errors: list[InputError] = []
-
-    def add(self, where: str, expected: str, found=None, **kw) -> None:
-        self.errors.append(InputError(where, expected, found, **kw))
-
-    def extend(self, err: InputError) -> None:
-        self.errors.extend(err.errors if isinstance(err, InputErrors) else [err])
-
-    def capture(self, fn: Callable, *args, **kwargs):
-        """Call ``fn``; record an :class:`InputError` it raises and return ``None``."""
-        try:
-            return fn(*args, **kwargs)
-        except InputError as err:
-            self.extend(err)
-            return None
-
-    def raise_if_any(self) -> None:
-        if len(self.errors) == 1:
-            raise self.errors[0]
-        if self.errors:
-            raise InputErrors(self.errors)
-
-
 def subkey(where: str, key: str) -> str:
     """``"f.toml: [a.b]"`` + ``"c"`` -> ``"f.toml: [a.b.c]"`` (else appends ``" [c]"``)."""
     if where.endswith("]") and "[" in where:

@@ -41,3 +41,30 @@ class InputErrors(InputError):
         self.errors = list(errors)
         ValueError.__init__(self, "\n".join(str(e) for e in self.errors))
         self.where, self.expected, self.found = "", "", None
+
+
+class Problems:
+    """Collects :class:`InputError` s of one validation pass and raises them together."""
+
+    def __init__(self):
+        self.errors: list[InputError] = []
+
+    def add(self, where: str, expected: str, found=None, **kw) -> None:
+        self.errors.append(InputError(where, expected, found, **kw))
+
+    def extend(self, err: InputError) -> None:
+        self.errors.extend(err.errors if isinstance(err, InputErrors) else [err])
+
+    def capture(self, fn, *args, **kwargs):
+        """Call ``fn``; record an :class:`InputError` it raises and return ``None``."""
+        try:
+            return fn(*args, **kwargs)
+        except InputError as err:
+            self.extend(err)
+            return None
+
+    def raise_if_any(self) -> None:
+        if len(self.errors) == 1:
+            raise self.errors[0]
+        if self.errors:
+            raise InputErrors(self.errors)

@@ -1,47 +1,95 @@
-"""Embedded vehicle library (data shipped as package data).
+"""Vehicle library: the embedded vehicles, each a vehicle folder (docs/vehicle.md) shipped
+as package data, and the door to vehicles on disk.
+
+Every function takes a library name (a folder here holding a ``vehicle.toml``) or a path to
+a ``vehicle.toml`` or to a folder containing one.
 
 >>> from mcloads.models.library import list_vehicles, load_vehicle, vehicle_info
 >>> model = load_vehicle("atlas-centaur-surveyor", axis="lateral", condition="pad", n_modes=15)
+>>> model = load_vehicle("my-vehicle/vehicle.toml", axis="longitudinal", condition="free")
 """
 
 from __future__ import annotations
 
+import os
+import threading
+from pathlib import Path
+
 from ..errors import InputError
 from ..modal_model import ModalModel
-from . import atlas_centaur_surveyor as _acs
+from ..vehicle import Vehicle, VehicleInfo, file_digest, read_vehicle
 
-_VEHICLES = {_acs.NAME: _acs}
+_HERE = Path(__file__).resolve().parent
+_CACHE: dict = {}  # resolved vehicle.toml -> Vehicle (re-read when the digest changes)
+_LOCK = threading.Lock()
 
 
 def list_vehicles() -> list[str]:
-    """Names of the library vehicles."""
-    return sorted(_VEHICLES)
+    """Names of the library vehicles (the folders here that hold a ``vehicle.toml``)."""
+    return sorted(p.parent.name for p in _HERE.glob("*/vehicle.toml"))
 
 
-def _module(name: str):
-    try:
-        return _VEHICLES[name]
-    except KeyError:
-        raise InputError("vehicle library: name", f"one of {list_vehicles()}", name) from None
+def is_vehicle_path(s) -> bool:
+    """True when ``s`` names a file rather than a library vehicle: a path object, or a
+    string ending in ``.toml`` or containing a path separator."""
+    if isinstance(s, os.PathLike):
+        return True
+    if not isinstance(s, str):
+        return False
+    seps = {"/", os.sep} | ({os.altsep} if os.altsep else set())
+    return s.endswith(".toml") or any(c in s for c in seps)
 
 
-def vehicle_info(name: str):
-    """Node roles and metadata (:class:`~.atlas_centaur_surveyor.VehicleInfo`) of ``name``."""
-    return _module(name).INFO
+def _resolve(name_or_path) -> tuple[Path, str | None]:
+    """(vehicle.toml path, library source label or None)."""
+    if is_vehicle_path(name_or_path):
+        path = Path(name_or_path)
+        return (path / "vehicle.toml" if path.is_dir() else path), None
+    if name_or_path not in list_vehicles():
+        raise InputError("vehicle library: name", f"one of {list_vehicles()}", name_or_path)
+    return _HERE / name_or_path / "vehicle.toml", f"library:{name_or_path}"
 
 
-def load_vehicle(name: str, axis: str = "lateral", condition: str = "pad", n_modes: int | None = None,
+def get_vehicle(name_or_path) -> Vehicle:
+    """The :class:`~mcloads.models.vehicle.Vehicle` of a library name or a path.
+
+    Cached per resolved path and digest: a vehicle whose files changed on disk is read
+    again; an unchanged one keeps its cached models.
+    """
+    path, source = _resolve(name_or_path)
+    key = (path.resolve(), source)
+    with _LOCK:
+        cached = _CACHE.get(key)
+    if cached is not None:
+        try:
+            if file_digest(cached.files, cached.path.parent) == cached.digest:
+                return cached
+        except OSError:
+            pass
+    vehicle = read_vehicle(path, source=source)
+    with _LOCK:
+        _CACHE[key] = vehicle
+    return vehicle
+
+
+def vehicle_info(name_or_path) -> VehicleInfo:
+    """Node roles and metadata (:class:`~mcloads.models.vehicle.VehicleInfo`)."""
+    return get_vehicle(name_or_path).info
+
+
+def load_vehicle(name_or_path, axis: str = "lateral", condition: str = "pad", n_modes: int | None = None,
                  damping=0.01) -> ModalModel:
-    """Build a library vehicle's modal model.
+    """Build a vehicle's modal model.
 
     Parameters
     ----------
-    name : str
-        One of :func:`list_vehicles`.
+    name_or_path : str or Path
+        One of :func:`list_vehicles`, or a ``vehicle.toml`` (or its folder).
     axis : {"lateral", "longitudinal"}
-    condition : {"pad", "free", "flight"}
-        On the launcher (fixed), free-free, or free-free with the t = 60 s flight masses
-        (lateral only; ASSUMED burn-down, see ``atlas_centaur_surveyor.FLIGHT_BURN_FRACTION``).
+    condition : str
+        ``"pad"`` (on the launcher, fixed), ``"free"`` (free-free), or a condition of the
+        vehicle's ``[conditions]`` (the embedded vehicle's ``"flight"``: free-free with the
+        t = 60 s masses, lateral only).
     n_modes : int, optional
         Keep the first ``n_modes`` modes (rigid ones first); ``flex_f`` stays exact.
         Default: all modes.
@@ -52,12 +100,10 @@ def load_vehicle(name: str, axis: str = "lateral", condition: str = "pad", n_mod
     -------
     ModalModel
     """
-    mod = _module(name)
-    mod.check_choice(axis, condition)
-    model = mod.build(axis, condition)
+    model = get_vehicle(name_or_path).model(axis, condition)
     if n_modes is not None:
         model = model.truncate(n_modes)
     return model.with_damping(damping)
 
 
-__all__ = ["list_vehicles", "load_vehicle", "vehicle_info"]
+__all__ = ["get_vehicle", "is_vehicle_path", "list_vehicles", "load_vehicle", "vehicle_info"]

@@ -20,7 +20,7 @@ from mcloads.campaign.modeltables import write_model_tables
 from mcloads.campaign.tomlwrite import dumps
 from mcloads.models.errors import InputError, InputErrors
 from mcloads.models.library import load_vehicle
-from mcloads.models.library.atlas_centaur_surveyor import table_4_5, table_5_3
+from mcloads.models.library import get_vehicle
 from mcloads.models.modes import class_energy_shares, classify_modes
 from mcloads.models.transient import solve_uncoupled
 
@@ -60,7 +60,7 @@ def test_pad_lateral_slosh_modes_by_s66_table_4_5_frequency():
     other eleven (launcher rocking, bending, engines, spacecraft) the default."""
     m = _pad_lateral()
     f = np.asarray(m.frequencies_hz)
-    t45 = table_4_5()["frequency_cps"].to_numpy(float)
+    t45 = get_vehicle("atlas-centaur-surveyor").reference_table("table_4_5")["frequency_cps"].to_numpy(float)
     assert m.n_modes == t45.size == 15
     is_s66_slosh = np.array([any(abs(fi - fs) <= 0.01 * fs for fs in S66_SLOSH_CPS)
                              for fi in f])
@@ -114,7 +114,7 @@ def test_flight_table_5_3_slosh_rows_are_the_slosh_classed_modes():
     so flight damping from the table and from [model] damping agree on which modes."""
     m = load_vehicle(VEHICLE, axis="lateral", condition="flight", n_modes=17)
     classes = classify_modes(m, ["slosh"])
-    pct = table_5_3()["damping_percent_critical"].to_numpy(float)
+    pct = get_vehicle("atlas-centaur-surveyor").reference_table("table_5_3")["damping_percent_critical"].to_numpy(float)
     elastic = [c for c in classes if c != "rigid"]
     assert [c == "slosh" for c in elastic] == list(pct == 0.02)
 
@@ -169,7 +169,7 @@ def test_flight_model_damping_table_or_model():
     raw["model"]["damping"] = {"default": 0.03, "slosh": 0.001}
     cfg = config_from_dict(raw, src)
     fm = build_flight_model(cfg, cfg.inputs)          # default: Table 5.3 (ignores [model])
-    pct = table_5_3()["damping_percent_critical"].to_numpy(float) / 100
+    pct = get_vehicle("atlas-centaur-surveyor").reference_table("table_5_3")["damping_percent_critical"].to_numpy(float) / 100
     np.testing.assert_allclose(fm.model.damping[2:], pct)
     assert set(fm.model.damping_source[2:]) == {"S66 Table 5.3"}
     raw["flight"]["modal_damping"] = "model"

@@ -17,7 +17,6 @@ import csv
 from pathlib import Path
 from collections import defaultdict
 from functools import lru_cache
-from importlib import resources
 
 import numpy as np
 import pytest
@@ -26,7 +25,7 @@ import scipy.linalg as sla
 from mcloads.campaign.config import load_config
 from mcloads.campaign.pipeline import LATERAL_DOF_MAP, build_context
 from mcloads.inputs.forcing import make_batch, make_case
-from mcloads.models.library import load_vehicle, vehicle_info
+from mcloads.models.library import get_vehicle, load_vehicle, vehicle_info
 from mcloads.models.liftoff import solve_liftoff
 
 G = 386.08858267716535  # [in/s^2]
@@ -68,8 +67,7 @@ def test_default_example_load_paths():
 # -- independent lateral solve -------------------------------------------------------------
 
 def _elements():
-    path = resources.files("mcloads.models.library") / "data" / \
-        "atlas_centaur_surveyor_lateral_elements.csv"
+    path = get_vehicle("atlas-centaur-surveyor").path.parent / "atlas_centaur_surveyor_lateral_elements.csv"
     with path.open() as fh:
         return [(r["beginning_node"], r["ending_node"]) for r in csv.DictReader(fh)]
 

@@ -9,7 +9,7 @@ from mcloads.models.fem import (
     AxialBar, Beam, Node, Spring, Structure, assemble, bar_stiffness, beam_recovery,
     beam_stiffness, condense, taper_integrals, tapered_flexibility, validate_matrices,
 )
-from mcloads.models.library.atlas_centaur_surveyor import lateral_structure
+from mcloads.models.library import get_vehicle
 
 
 def timoshenko(ei, kag, length):
@@ -105,7 +105,7 @@ def test_section_loads_sign_convention_and_continuity():
 
 
 def test_condensation_is_exact_for_statics_and_drops_dead_rotations():
-    s = lateral_structure("pad")
+    s = get_vehicle("atlas-centaur-surveyor").structure("lateral", "pad")
     asm = assemble(s)
     assert "76:rz" not in asm.dof_names and "76:y" in asm.dof_names  # slosh mass rotation dropped
     assert "71:y" not in asm.dof_names  # grounded
@@ -119,7 +119,7 @@ def test_condensation_is_exact_for_statics_and_drops_dead_rotations():
 
 
 def test_closed_loop_and_branches_assemble_symmetric():
-    asm = assemble(lateral_structure("free"))
+    asm = assemble(get_vehicle("atlas-centaur-surveyor").structure("lateral", "free"))
     k = asm.stiffness
     np.testing.assert_allclose(k, k.T, rtol=0, atol=1e-12 * np.abs(k).max())
     names = {o.name for o in asm.outputs}

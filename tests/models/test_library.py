@@ -1,14 +1,19 @@
-"""Vehicle library: Atlas/Centaur/Surveyor against S66 (seed 000) Table 4.5."""
+"""Vehicle library: Atlas/Centaur/Surveyor (a vehicle folder) against S66 (seed 000) Table 4.5."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from mcloads.models.errors import InputError
-from mcloads.models.library import list_vehicles, load_vehicle, vehicle_info
-from mcloads.models.library import atlas_centaur_surveyor as acs
+from mcloads.models.library import get_vehicle, list_vehicles, load_vehicle, vehicle_info
 from mcloads.models.units import IN_LBF_S
 
 VEHICLE = "atlas-centaur-surveyor"
+
+
+def _csv(name, **kw):
+    """A data file of the embedded vehicle folder, as shipped."""
+    return pd.read_csv(get_vehicle(VEHICLE).path.parent / name, **kw)
 
 # seed 000 Table 4.5 (lateral modes, thrust buildup on the launcher): mode -> (Mg [lb-s^2/in], f [cps])
 SEED_TABLE_4_5 = {
@@ -29,7 +34,7 @@ def pad_table(pad):
 
 
 def test_shipped_table_4_5_matches_the_seed():
-    t = acs.table_4_5()
+    t = get_vehicle(VEHICLE).reference_table("table_4_5")
     for r in t.itertuples():
         assert (r.generalized_mass_lb_s2_per_in, r.frequency_cps) == SEED_TABLE_4_5[r.mode_no]
 
@@ -78,14 +83,14 @@ def test_mode_descriptions(pad_table, mode, label):
 
 
 def test_corrections_recorded_in_the_data():
-    n = acs.node_table().set_index("node")
+    n = _csv("atlas_centaur_surveyor_nodes.csv", dtype={"node": str}).set_index("node")
     assert n.loc["65", "weight_hundreds_lb_printed"] == 1846.0
     assert n.loc["65", "weight_hundreds_lb"] == 18.46
     for node, inertia in (("53", 884400.0), ("61", 28000.0), ("65", 1707288.0)):
         assert n.loc[node, "moment_of_inertia_lb_in2"] == inertia
         assert np.isnan(n.loc[node, "moment_of_inertia_lb_in2_printed"])
         assert len(n.loc[node, "correction"]) > 20
-    u = acs._read("atlas_centaur_surveyor_unplaced_inertias.csv", dtype=str)
+    u = _csv("atlas_centaur_surveyor_unplaced_inertias.csv", dtype=str)
     assert u.set_index("moment_of_inertia_lb_in2").loc["884400", "placed_at_node"] == "53"
 
 
@@ -123,8 +128,8 @@ def test_longitudinal_models_illustrative():
 
 
 def test_longitudinal_ea_follows_documented_rule():
-    lat = acs.lateral_element_table()
-    lon = acs.longitudinal_element_table()
+    lat = _csv("atlas_centaur_surveyor_lateral_elements.csv", dtype={"beginning_node": str, "ending_node": str})
+    lon = _csv("atlas_centaur_surveyor_longitudinal_elements.csv", dtype={"n1": str, "n2": str})
     assert (lon.illustrative == 1).all()
     beams = lat[lat.type == "B"].reset_index(drop=True)
     bars = lon[lon.type == "BAR"].reset_index(drop=True)
@@ -194,3 +199,39 @@ def test_library_modes_do_not_depend_on_blas_threads():
         digests.add(out.stdout.strip())
     assert len(digests) == 1
     assert hashlib.sha256(b"").hexdigest() not in digests
+
+
+def test_roles_come_from_the_vehicle_file():
+    info = vehicle_info(VEHICLE)
+    b, s = info.engines["booster"], info.engines["sustainer"]
+    assert (b.node, b.gimbal, b.moment_node, b.arm, b.thrust) == ("65", "64", "57", 36.0, 352900.0)
+    assert (s.node, s.gimbal, s.moment_node, s.arm, s.thrust) == ("53", "52", "53", 0.0, 72176.0)
+    assert info.payload_nodes == info.node_groups["spacecraft"] == ("101", "102", "103", "104", "110")
+    assert info.aero_nodes[:3] == ("1", "2", "3") and len(info.aero_nodes) == 46
+    lon = _csv("atlas_centaur_surveyor_longitudinal_elements.csv", dtype={"n1": str, "n2": str})
+    launcher = lon[(lon.n1 == "70") & (lon.n2 == "71")]
+    assert info.launcher.contact_stiffness == float(launcher.k_lbf_per_in.iloc[0]) == 1.0e6
+    assert info.source == f"library:{VEHICLE}" and info.conditions == ("pad", "free", "flight")
+
+
+def test_flight_weights_file_is_the_generator_output():
+    import subprocess
+    import sys
+
+    script = get_vehicle(VEHICLE).path.parent / "make_flight_weights.py"
+    assert subprocess.run([sys.executable, str(script), "--check"]).returncode == 0
+
+
+def test_flight_condition_against_table_5_1_and_5_3():
+    v = get_vehicle(VEHICLE)
+    fl = v.model("lateral", "flight")
+    assert fl.condition == "flight" and fl.rigid.sum() == 2
+    # ASSUMED burn-down tuned so that elastic mode 5 (first bending) is Table 5.1's 2.47 cps
+    t51 = v.reference_table("table_5_1")
+    assert t51.frequency_cps[4] == 2.47
+    assert fl.frequencies_hz[2 + 4] == pytest.approx(2.47, abs=0.005)
+    weight = np.diag(fl.mass)[fl.translation_rows()].sum() * IN_LBF_S.gravity
+    assert weight == pytest.approx(235000.0, rel=0.01)  # Table 5.1 vehicle weight
+    z = v.flight_damping("flight", fl.n_modes, fl.rigid)
+    pct = v.reference_table("table_5_3").damping_percent_critical.to_numpy(float) / 100.0
+    assert np.all(z[:2] == 0.0) and np.array_equal(z[2:17], pct) and np.all(z[17:] == pct[-1])

@@ -7,7 +7,9 @@ import pytest
 from mcloads.inputs.flight import default_aero_path, read_aero_coefficients
 from mcloads.models import maneuver as mv
 from mcloads.models.library import load_vehicle
-from mcloads.models.library.atlas_centaur_surveyor import flight_damping, table_5_1
+from mcloads.models.library import get_vehicle
+
+ACS = get_vehicle("atlas-centaur-surveyor")
 from mcloads.models.transient import solve_uncoupled
 from mcloads.models.units import IN_LBF_S
 
@@ -18,7 +20,7 @@ Q_PSI, V_IN_S, S_IN2 = 674.0 / 144.0, 1128.0 * 12.0, 78.5 * 144.0  # S66 Table 5
 @pytest.fixture(scope="module")
 def flight_model():
     m = load_vehicle(VEHICLE, "lateral", "flight", n_modes=17)
-    return m.with_damping(flight_damping(m.n_modes, m.rigid))
+    return m.with_damping(ACS.flight_damping("flight", m.n_modes, m.rigid))
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +40,7 @@ def test_flight_modes_against_table_5_1(flight_model):
     m = flight_model
     assert m.condition == "flight" and m.rigid.sum() == 2
     f = m.frequencies_hz[~m.rigid][:15]
-    ref = table_5_1()["frequency_cps"].to_numpy(float)
+    ref = ACS.reference_table("table_5_1")["frequency_cps"].to_numpy(float)
     err = f / ref - 1.0
     assert abs(err[4]) < 0.005
     assert np.abs(err).max() < 0.25

@@ -7,15 +7,26 @@ horizontal at t = 60 s, gravity turn (gamma' = -g cos(gamma)/V), dV/dt = 58.7 ft
 g sin(gamma) (constant sensed acceleration), 1962 U.S. Standard Atmosphere below 36,089 ft
 and isothermal above, altitude at 60 s chosen so that q = 674 psf exactly; thrust constant;
 mass, cg and pitch inertia from the library's flight masses (Atlas propellant burned by the
-burn fraction ``b``; b(60 s) = FLIGHT_BURN_FRACTION, propellant flow T/(Isp g0) with
+burn fraction ``b``; b(60 s) = BURN_FRACTION of the vehicle folder's make_flight_weights.py, propellant flow T/(Isp g0) with
 Isp = 290 s, ASSUMPTION).
 Usage: python build_atlas_centaur_max_q.py  (writes next to this file)
 """
+import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
-from mcloads.models.library import atlas_centaur_surveyor as acs
+from mcloads.models.library import get_vehicle
+
+_FOLDER = get_vehicle("atlas-centaur-surveyor").path.parent
+_spec = importlib.util.spec_from_file_location("make_flight_weights", _FOLDER / "make_flight_weights.py")
+mfw = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(mfw)
+
+
+def node_table():
+    return pd.read_csv(_FOLDER / "atlas_centaur_surveyor_nodes.csv", dtype={"node": str})
 
 G = 32.174  # ft/s^2
 T_LB = 352900.0 + 72176.0
@@ -54,8 +65,8 @@ def integrate(t_end, h0, v0, g0, dt=0.01):
 
 
 def mass_properties(b):
-    nodes = acs.node_table()
-    w = acs.flight_masses(nodes, b)  # lbf
+    nodes = node_table()
+    w = mfw.flight_weights(b)  # lbf
     x = nodes.set_index("node")["station_in"].astype(float)
     inertia = nodes.set_index("node")["moment_of_inertia_lb_in2"].fillna(0.0).astype(float)
     wt = sum(w.values())
@@ -68,7 +79,7 @@ def main():
     h60 = altitude_for_density(2 * Q60 / V60**2)
     rows = integrate(40.0, h60, V60, GAMMA60)[::-1] + integrate(80.0, h60, V60, GAMMA60)[1:]
     rows = [r for r in rows if abs(round(r[0] * 2) - r[0] * 2) < 1e-6]  # every 0.5 s
-    nodes = acs.node_table()
+    nodes = node_table()
     w_full = sum(100.0 * nodes["weight_hundreds_lb"])
     w0, _, _ = mass_properties(0.0)
     w1, _, _ = mass_properties(1.0)
@@ -79,7 +90,7 @@ def main():
              "pitch_inertia_slug_ft2,flight_path_angle_deg"]
     for t, h, v, g in rows:
         rho, a = atmosphere(h)
-        b = acs.FLIGHT_BURN_FRACTION + flow * (t - 60.0) / prop
+        b = mfw.BURN_FRACTION + flow * (t - 60.0) / prop
         wt, cg, iy = mass_properties(b)
         lines.append(f"{t:.1f},{h:.1f},{v:.2f},{v / a:.4f},{0.5 * rho * v * v:.2f},{T_LB:.0f},"
                      f"{wt:.1f},{cg:.2f},{iy:.5g},{np.degrees(g):.3f}")
