@@ -38,25 +38,33 @@ def _build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"mcloads {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    model = sub.add_parser("model", help="list and inspect the embedded vehicle models")
+    model = sub.add_parser("model", help="list, inspect and check vehicles (library names "
+                                         "or vehicle.toml files)")
     msub = model.add_subparsers(dest="model_command", metavar="ACTION")
     msub.add_parser("list", help="list the vehicles in the library")
-    show = msub.add_parser("show", help="print a vehicle's mode table")
-    show.add_argument("name", help="vehicle name, e.g. atlas-centaur-surveyor")
+    show = msub.add_parser("show", help="print a vehicle's roles and mode table")
+    show.add_argument("name", help="library vehicle name (atlas-centaur-surveyor) or the path "
+                                   "of a vehicle.toml or of its folder")
     show.add_argument("--axis", choices=("lateral", "longitudinal"), default="lateral")
-    show.add_argument("--condition", choices=("pad", "free", "flight"), default="pad",
-                      help="pad: on the launcher (fixed); free: launcher removed; flight: "
-                           "free-free at the flight mass state (lateral)")
+    show.add_argument("--condition", default="pad",
+                      help="pad: on the launcher (fixed); free: launcher removed; or one of "
+                           "the vehicle's own conditions (flight: free-free at the flight "
+                           "mass state, lateral)")
     show.add_argument("--modes", type=int, default=15, metavar="N",
                       help="number of modes to print (default 15)")
+    check = msub.add_parser("check", help="check a vehicle file: every problem in one pass "
+                                          "(exit 2 on any)")
+    check.add_argument("name", help="path of a vehicle.toml or of its folder (or a library "
+                                    "name)")
 
     example = sub.add_parser("example", help="list or write the shipped example campaigns")
     esub = example.add_subparsers(dest="example_command", metavar="ACTION")
     esub.add_parser("list", help="list the shipped example campaigns")
-    write = esub.add_parser("write", help="write an example campaign file")
+    write = esub.add_parser("write", help="write an example campaign file (or an example "
+                                          "folder, e.g. vehicle-beam, into a folder)")
     write.add_argument("name")
     write.add_argument("path", type=Path)
-    write.add_argument("--force", action="store_true", help="overwrite an existing file")
+    write.add_argument("--force", action="store_true", help="overwrite existing files")
 
     validate = sub.add_parser("validate", help="check a campaign file without running a case")
     validate.add_argument("config", nargs="?", type=Path,
@@ -128,21 +136,87 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def _vehicle_arg(name: str) -> str:
+    """A library name as given; a path made absolute (a folder: its vehicle.toml)."""
+    from mcloads.models.library import is_vehicle_path, list_vehicles
+
+    if name in list_vehicles():
+        return name
+    path = Path(name).expanduser()
+    if path.is_dir():
+        path = path / "vehicle.toml"
+    if not is_vehicle_path(name) and not path.exists():
+        raise InputError("vehicle", "a library vehicle (one of " + ", ".join(
+            map(repr, list_vehicles())) + ") or the path of a vehicle.toml", name)
+    if not path.is_file():
+        raise InputError(str(path), "an existing vehicle.toml", None, detail="file not found")
+    return str(path.resolve())
+
+
 def _cmd_model(args, parser) -> int:
-    from mcloads.models.library import list_vehicles, load_vehicle
+    from mcloads.models.library import get_vehicle, list_vehicles, load_vehicle
 
     if args.model_command == "list":
         for name in list_vehicles():
             print(name)
+        return 0
+    if args.model_command == "check":
+        from mcloads.models.vehicle import check_vehicle
+
+        vehicle = _vehicle_arg(args.name)
+        if vehicle in list_vehicles():
+            vehicle = str(get_vehicle(vehicle).path)
+        problems = check_vehicle(vehicle)
+        for line in problems:
+            print(f"mcloads: error: {line}", file=sys.stderr)
+        if problems:
+            print(f"mcloads: {len(problems)} problem{'s' if len(problems) > 1 else ''} in "
+                  f"{vehicle}", file=sys.stderr)
+            return EXIT_USER_ERROR
+        print(format_vehicle_summary(get_vehicle(vehicle)))
+        print(f"{vehicle}: OK")
         return 0
     if args.model_command != "show":
         parser.parse_args(["model", "--help"])
         return 0
     if args.modes < 1:
         raise InputError("--modes", "an integer >= 1", args.modes)
-    model = load_vehicle(args.name, axis=args.axis, condition=args.condition)
+    vehicle = _vehicle_arg(args.name)
+    info = get_vehicle(vehicle).info
+    if args.axis not in info.axes or args.condition not in info.conditions:
+        raise InputError("--axis/--condition", f"an axis of {list(info.axes)} and a condition "
+                         f"of {list(info.conditions)} (vehicle {info.name!r})",
+                         f"{args.axis} {args.condition}")
+    model = load_vehicle(vehicle, axis=args.axis, condition=args.condition)
+    if vehicle not in list_vehicles():
+        print(format_vehicle_summary(get_vehicle(vehicle)))
+        print()
     print(format_mode_table(model, args.modes))
     return 0
+
+
+def format_vehicle_summary(vehicle) -> str:
+    """Text summary of a vehicle's roles: units, models, launcher, engines, interfaces."""
+    info = vehicle.info
+    lines = [f"vehicle {info.name!r} ({info.source}): {info.description}",
+             f"  units {info.units}; axes {', '.join(info.axes)}; conditions "
+             f"{', '.join(info.conditions)}",
+             ("  no launcher role" if info.launcher is None else
+              f"  launcher node {info.launcher_node} on ground node {info.ground_node}"
+              + ("" if info.launcher.contact_stiffness is None
+                 else f", contact stiffness {info.launcher.contact_stiffness:g}"))]
+    for e in info.engines.values():
+        lines.append(f"  engine role {e.name!r}: node {e.node}, gimbal {e.gimbal}, moment node "
+                     f"{e.moment_node}, arm {e.arm:g}"
+                     + ("" if e.thrust is None else f", thrust {e.thrust:g}"))
+    for name, itf in info.interfaces.items():
+        lines.append(f"  interface {name!r} ({itf.label}): node {itf.node}, element "
+                     f"{itf.element_aft}, station {itf.station_in:g}, radius {itf.radius_in:g}")
+    if info.payload_nodes:
+        lines.append(f"  payload nodes {', '.join(info.payload_nodes)}")
+    if info.node_groups:
+        lines.append(f"  node groups {', '.join(info.node_groups)}")
+    return "\n".join(lines)
 
 
 def format_mode_table(model, n_modes: int) -> str:
@@ -164,8 +238,34 @@ def format_mode_table(model, n_modes: int) -> str:
     return "\n".join(lines)
 
 
+def _write_example_folder(name: str, path: Path, force: bool) -> int:
+    """Write the example folder ``name`` (a vehicle and its campaigns) into ``path``."""
+    from .config import example_folder_files
+
+    files = example_folder_files(name)
+    if path.exists() and not path.is_dir():
+        raise InputError(str(path), "a folder to write the example into", None,
+                         detail="a file")
+    if not path.parent.is_dir():
+        raise InputError(str(path), "a path in an existing folder", None,
+                         detail=f"no folder {path.parent}")
+    clash = [rel for rel in files if (path / rel).exists()]
+    if clash and not force:
+        raise InputError(str(path / clash[0]), "a path that does not exist yet (or --force)",
+                         None, detail="file exists")
+    try:
+        for rel, data in files.items():
+            (path / rel).parent.mkdir(parents=True, exist_ok=True)
+            (path / rel).write_bytes(data)
+    except OSError as exc:
+        raise InputError(str(path), "a writable folder", None,
+                         detail=exc.strerror or str(exc)) from None
+    print(f"wrote {len(files)} files into {path}")
+    return 0
+
+
 def _cmd_example(args, parser) -> int:
-    from .config import example_names, example_text
+    from .config import example_folders, example_names, example_text
 
     if args.example_command == "list":
         for name in example_names():
@@ -174,6 +274,8 @@ def _cmd_example(args, parser) -> int:
     if args.example_command != "write":
         parser.parse_args(["example", "--help"])
         return 0
+    if args.name in example_folders():
+        return _write_example_folder(args.name, args.path, args.force)
     text = example_text(args.name)
     path = args.path
     if path.is_dir():

@@ -275,8 +275,23 @@ class CampaignConfig:
 
     @property
     def config_hash(self) -> str:
-        """SHA-256 identifying the campaign's results (see :func:`results_hash_input`)."""
-        return config_hash(results_hash_input(self.raw, self.sampling))
+        """SHA-256 identifying the campaign's results (see :func:`results_hash_input`); for
+        a vehicle file, the digest of the bytes of every file of the vehicle counts too."""
+        hashed = results_hash_input(self.raw, self.sampling)
+        digest = vehicle_digest(self.model.vehicle)
+        if digest is not None:
+            hashed = {**hashed, "vehicle_files_sha256": digest}
+        return config_hash(hashed)
+
+
+def vehicle_digest(vehicle: str) -> str | None:
+    """SHA-256 over the files of a vehicle file (None for a library vehicle: its data is
+    part of the installed mcloads version, recorded in the campaign record)."""
+    from mcloads.models.library import get_vehicle, list_vehicles
+
+    if vehicle in list_vehicles():
+        return None
+    return get_vehicle(vehicle).digest
 
 
 def results_hash_input(raw: dict, sampling: str) -> dict:
@@ -365,13 +380,45 @@ def read_campaign_record(out_dir: str | Path, *, require_record: bool = True) ->
 
 
 def example_names() -> list[str]:
-    """Names of the shipped example campaigns (``campaign/examples/*.toml``)."""
+    """Names of the shipped example campaigns (``campaign/examples/*.toml``) and example
+    folders (``campaign/examples/<name>/``, e.g. a vehicle with its campaign)."""
     files = resources.files("mcloads.campaign").joinpath("examples")
-    return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
+    return sorted([p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml")]
+                  + example_folders())
+
+
+def example_folders() -> list[str]:
+    """Names of the shipped example folders (a vehicle file with its campaigns)."""
+    files = resources.files("mcloads.campaign").joinpath("examples")
+    return sorted(p.name for p in files.iterdir()
+                  if p.is_dir() and not p.name.startswith(("_", ".")))
+
+
+def example_folder_files(name: str) -> dict:
+    """``{relative path: bytes}`` of the shipped example folder ``name``."""
+    if name not in example_folders():
+        raise InputError("example name", "one of " + ", ".join(example_folders()), name)
+    root = resources.files("mcloads.campaign").joinpath("examples", name)
+    out = {}
+
+    def walk(node, prefix):
+        for child in sorted(node.iterdir(), key=lambda c: c.name):
+            if child.name.startswith((".", "_")):
+                continue
+            if child.is_dir():
+                walk(child, f"{prefix}{child.name}/")
+            else:
+                out[f"{prefix}{child.name}"] = child.read_bytes()
+
+    walk(root, "")
+    return out
 
 
 def example_text(name: str) -> str:
-    """TOML text of a shipped example campaign."""
+    """TOML text of a shipped example campaign (not of an example folder)."""
+    if name in example_folders():
+        raise InputError("example name", f"a campaign file example ({name!r} is a folder: "
+                         f"`mcloads example write {name} DIR` writes it into DIR)", name)
     if name not in example_names():
         raise InputError("example name", "one of " + ", ".join(example_names()), name)
     return resources.files("mcloads.campaign").joinpath("examples", f"{name}.toml").read_text()
@@ -429,7 +476,9 @@ def config_from_dict(raw: dict, source: str, *, model_nodes=None,
     camp.string("description", "")
     camp.finish()
 
-    model = _model(root.table("model"))
+    if base_dir is None:
+        base_dir = Path(source).parent if not source.startswith("<") else Path(".")
+    model = _model(root.table("model"), base_dir)
     time = _time(root.table("time"))
     outputs = _outputs(root.table("outputs"))
     statistics = _statistics(root.table("statistics"))
@@ -440,10 +489,11 @@ def config_from_dict(raw: dict, source: str, *, model_nodes=None,
     root.finish()
     steps_ok = _check_steps(problems, source, time, run)
     # Model-dependent checks (time step against the modes, output items, input nodes) only
-    # for a library vehicle: an unknown one is one error, not a cascade of node errors.
-    from mcloads.models.library import list_vehicles
-
-    vehicle_ok = model.vehicle in list_vehicles()
+    # for a usable vehicle: an unknown one is one error, not a cascade of node errors.
+    vehicle_ok = _vehicle_usable(model.vehicle)
+    if vehicle_ok and event in EVENTS:
+        vehicle_ok = _capture(problems, check_vehicle_for_event, model.vehicle, event, units,
+                              outputs, source) is not None
     model_ok = vehicle_ok and min(model.lateral_modes or 0, model.longitudinal_modes or 0) >= 1
     if model_nodes is None and model_ok:  # a real vehicle: the step against its modes
         _capture(problems, check_time_step, model, time, source, EVENT_AXES.get(event, ()))
@@ -535,19 +585,114 @@ def apply_overrides(raw: dict, overrides: dict) -> dict:
     return raw
 
 
-def _model(t: Table) -> ModelConfig:
+def _model(t: Table, base_dir) -> ModelConfig:
     d = ModelConfig()
-    from mcloads.models.library import list_vehicles
-
-    vehicle = t.string("vehicle", d.vehicle, choices=list_vehicles())
+    vehicle, ok = _vehicle(t, d.vehicle, base_dir)
     out = ModelConfig(
         vehicle=vehicle,
         lateral_modes=t.integer("lateral_modes", d.lateral_modes, minimum=1),
         longitudinal_modes=t.integer("longitudinal_modes", d.longitudinal_modes, minimum=1),
-        damping=_damping(t, vehicle if vehicle in list_vehicles() else None),
+        damping=_damping(t, vehicle if ok else None),
     )
     t.finish()
     return out
+
+
+EVENT_MODELS = {
+    "liftoff": (("lateral", "pad"), ("lateral", "free"), ("longitudinal", "pad"),
+                ("longitudinal", "free")),
+    "flight-winds": (("lateral", "flight"),),
+    "ground-winds": (("lateral", "pad"),),
+}
+"""Per event, the (axis, condition) models of the vehicle it runs on."""
+
+
+def check_vehicle_for_event(vehicle: str, event: str, units: str, outputs, source: str) -> bool:
+    """InputError (every problem) when the vehicle cannot run ``event``: its unit system is
+    not the campaign's, it lacks a model the event needs, mode-acceleration recovery is
+    asked of a model with neither stiffness nor residual flexibility, or a liftoff on modal
+    data has no launcher contact stiffness."""
+    from mcloads.models.library import get_vehicle
+
+    v = get_vehicle(vehicle)
+    where = f"{source}: [model] vehicle"
+    problems = Problems()
+    if v.info.units != units:
+        problems.add(InputError(where, f"a vehicle in the campaign's unit system {units!r} "
+                                "(mcloads converts nothing inside a vehicle)",
+                                v.info.units, detail=f"{v.path} declares {v.info.units!r}"))
+    for axis, condition in EVENT_MODELS[event]:
+        if axis not in v.info.axes or condition not in v.info.conditions:
+            problems.add(InputError(where, f"a vehicle with a {axis} {condition!r} model (for "
+                                    f"event {event!r})", str(v.path), detail="missing"))
+        elif outputs.recovery == "acceleration" and not v.static_complete(axis, condition):
+            problems.add(InputError(
+                f"{source}: [outputs] recovery", "'displacement' (mode displacement), or a "
+                f"{axis} {condition!r} model with a stiffness matrix or residual_flexibility "
+                f"in {v.path}: mode acceleration needs the static flexibility of the modes "
+                "not supplied", outputs.recovery))
+    if event == "liftoff" and v.info.launcher is None:
+        problems.add(InputError(f"{v.path}: [roles.launcher]", "a launcher role (node, ground) "
+                                "for a liftoff campaign", None, detail="missing"))
+    elif event == "liftoff" and "longitudinal" in v.info.axes and "pad" in v.info.conditions:
+        pad = v.model("longitudinal", "pad")
+        k = v.info.launcher.contact_stiffness
+        if pad.stiffness is None and not (k is not None and k > 0):
+            problems.add(InputError(f"{v.path}: [roles.launcher] contact_stiffness",
+                                    "an axial contact stiffness > 0 [force/length] (the modal "
+                                    "data carries no stiffness matrix)", k, detail="missing"))
+    problems.raise_if_any()
+    return True
+
+
+def _vehicle_usable(vehicle: str) -> bool:
+    """Whether ``vehicle`` (a :attr:`ModelConfig.vehicle`) is a library name or a readable,
+    valid vehicle file (its problems were reported by :func:`_vehicle`)."""
+    from mcloads.models.library import get_vehicle, list_vehicles
+
+    if vehicle in list_vehicles():
+        return True
+    try:
+        get_vehicle(vehicle)
+    except InputError:
+        return False
+    return True
+
+
+def _vehicle(t: Table, default: str, base_dir) -> tuple[str, bool]:
+    """``[model] vehicle``: a library name, or the path of a ``vehicle.toml`` (or of its
+    folder) relative to the campaign file's folder. Returns the library name or the
+    resolved absolute path, and whether it is usable; every problem of a vehicle file is
+    reported here (file, row/key), once."""
+    from mcloads.models.library import get_vehicle, is_vehicle_path, list_vehicles
+
+    value = t.string("vehicle", default)
+    if not isinstance(value, str):
+        return default, False  # a list/table/number: reported by t.string
+    if value in list_vehicles():
+        return value, True
+    if not is_vehicle_path(value):
+        t.problems.add(InputError(t.key_where("vehicle"), "a library vehicle (one of "
+                                  + ", ".join(map(repr, list_vehicles())) + ") or the path of "
+                                  "a vehicle.toml (docs/vehicle.md)", value))
+        return value, False
+    path = Path(value).expanduser()
+    if not path.is_absolute():
+        path = Path(base_dir) / path
+    if path.is_dir():
+        path = path / "vehicle.toml"
+    path = path.resolve()
+    if not path.is_file():
+        t.problems.add(InputError(t.key_where("vehicle"), "the path of an existing vehicle.toml "
+                                  "(relative to the campaign file's folder)", value,
+                                  detail=f"{path} not found"))
+        return str(path), False
+    try:
+        get_vehicle(str(path))
+    except InputError as exc:
+        t.problems.add(exc)
+        return str(path), False
+    return str(path), True
 
 
 DAMPING_EXPECTED = "a fraction of critical damping >= 0 and < 1"
@@ -968,14 +1113,16 @@ def check_output_items(event: str, vehicle: str, outputs: OutputsConfig,
 
 
 def vehicle_nodes(vehicle: str) -> set[str]:
-    """Node names present in both axis models of a library vehicle."""
-    from mcloads.models.library import list_vehicles, load_vehicle
+    """Node names present in every axis model (pad) of a vehicle (library name or path)."""
+    from mcloads.models.library import load_vehicle, vehicle_info
 
-    if vehicle not in list_vehicles():
+    if not _vehicle_usable(vehicle):
         return set()  # reported as a [model] vehicle error by the caller
-    lat = load_vehicle(vehicle, axis="lateral", condition="pad")
-    lon = load_vehicle(vehicle, axis="longitudinal", condition="pad")
-    return set(lat.node_station) & set(lon.node_station)
+    nodes = None
+    for axis in vehicle_info(vehicle).axes:
+        here = set(load_vehicle(vehicle, axis=axis, condition="pad").node_station)
+        nodes = here if nodes is None else nodes & here
+    return nodes or set()
 
 
 def _parse_inputs(raw, source, system, event, vehicle, model_nodes, seed, cases, sampling,
@@ -986,10 +1133,15 @@ def _parse_inputs(raw, source, system, event, vehicle, model_nodes, seed, cases,
     sections, module, func = EVENT_INPUTS[event]
     parse = getattr(importlib.import_module(module), func)
 
+    from mcloads.models.library import get_vehicle
+
     nodes = (model_nodes or vehicle_nodes)(vehicle)
     if base_dir is None:
         base_dir = Path(source).parent if not source.startswith("<") else Path(".")
     table = {k: raw[k] for k in sections if k in raw}
+    # the vehicle's roles (launcher node, engine roles, aero nodes) give input defaults
+    roles = get_vehicle(vehicle) if _vehicle_usable(vehicle) else None
     return parse(table, source, system, model_nodes=nodes, base_dir=base_dir,
                  campaign={"dt": time.dt, "duration": time.duration,
-                           "sampling": sampling, "seed": seed, "n_cases": cases})
+                           "sampling": sampling, "seed": seed, "n_cases": cases},
+                 vehicle=roles)

@@ -40,8 +40,7 @@ from mcloads.inputs.winds import SOUNDING_PARAMETER
 from mcloads.models import maneuver as mv
 from mcloads.models.flight import (control_lag, one_minus_cosine_gust, penetration_distance,
                                    simulate, wind_normal_components)
-from mcloads.models.library import load_vehicle
-from mcloads.models.library.atlas_centaur_surveyor import flight_damping
+from mcloads.models.library import get_vehicle, load_vehicle
 from mcloads.models.transient import solve_uncoupled
 
 from .config import CampaignConfig, with_damping_source
@@ -81,10 +80,12 @@ class FlightModel:
 def build_flight_model(cfg: CampaignConfig, spec) -> FlightModel:
     n_modes = cfg.model.lateral_modes
     model = load_vehicle(cfg.model.vehicle, axis="lateral", condition="flight", n_modes=n_modes)
-    if spec.modal_damping == "table_5_3":  # S66 Table 5.3 per elastic mode, in order
+    if spec.modal_damping == "vehicle":  # the vehicle's table per elastic mode, in order
+        vehicle = get_vehicle(cfg.model.vehicle)
+        label = vehicle.damping_label("flight")
         model = with_damping_source(
-            model.with_damping(flight_damping(model.n_modes, model.rigid)),
-            ["rigid" if r else "S66 Table 5.3" for r in model.rigid])
+            model.with_damping(vehicle.flight_damping("flight", model.n_modes, model.rigid)),
+            ["rigid" if r else label for r in model.rigid])
     else:  # [model] damping per mode class
         model = cfg.model.damping.apply(model)
     nodes = tuple(spec.aero.nodes) + tuple(spec.control.nodes)
@@ -453,8 +454,9 @@ def eq1_angular_acceleration(fm: FlightModel, forces, dt) -> np.ndarray:
     return -np.einsum("m,nms->ns", rz[fm.rigid], p)
 
 
-def findings(ctx: FlightContext, case_ids, item: str = "M_21-22_at21") -> dict:
-    """The T96 checks on the cases ``case_ids`` at one moment item (both planes).
+def findings(ctx: FlightContext, case_ids, item: str | None = None) -> dict:
+    """The T96 checks on the cases ``case_ids`` at one moment item (both planes; default:
+    the moment at the vehicle's first interface).
 
     Returns per plane-case arrays (pitch cases first, then yaw) and their summaries:
 
@@ -480,6 +482,11 @@ def findings(ctx: FlightContext, case_ids, item: str = "M_21-22_at21") -> dict:
     base = run_cases(spec, fm, soundings, factors)
     m = fm.model
     e = ~fm.rigid
+    if item is None:
+        from mcloads.models.library import vehicle_info
+
+        itf = next(iter(vehicle_info(ctx.cfg.model.vehicle).interfaces.values()))
+        item = f"M_{itf.element_aft}_at{itf.node}"
     i = fm.load_items.index(item)
     rows = np.array([m.dof_index(*d.split(":")) for d in fm.forced_dofs])
     phi_fe = np.asarray(m.phi)[rows][:, e]

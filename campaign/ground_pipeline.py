@@ -52,8 +52,9 @@ from .statistics.bivariate import ellipse_radius, max_norm_on_ellipse
 LOAD_QUANTITIES = {"shear": "force", "moment": "moment", "spring_force": "force",
                    "spring_moment": "moment"}
 SUFFIXES = ("drag", "lift", "pitch", "yaw", "resultant", "resultant_eq")
-BASE_MOMENT_ITEM = "MR_70-71"
-"""Launcher spring moment of the library vehicle: the base moment on the pad."""
+BASE_MOMENT_LABEL = "Base moment (launcher spring moment)"
+"""``label`` of the launcher spring moment items ``MR_<launcher>-<ground>:*`` (the vehicle's
+launcher role): the base moment on the pad, tabulated first by the report."""
 _PART = {"drag": "total", "lift": "total", "pitch": "total", "yaw": "total",
          "resultant": "combined", "resultant_eq": "equal_probability"}
 
@@ -254,8 +255,12 @@ the drag-plane and lift-plane loads (``items.parquet`` column ``components``).""
 
 
 def _item_table(cfg, model, load_items) -> pd.DataFrame:
+    from mcloads.models.library import vehicle_info
+
     from .pipeline import with_item_columns
 
+    launcher = vehicle_info(cfg.model.vehicle).launcher
+    base = f"MR_{launcher.node}-{launcher.ground}" if launcher is not None else None
     rows = []
     for s in SUFFIXES:
         for name in load_items:
@@ -267,7 +272,8 @@ def _item_table(cfg, model, load_items) -> pd.DataFrame:
                          "element": it.element or "",
                          "unit": cfg.system.label(LOAD_QUANTITIES[it.quantity]),
                          "components": (";".join(f"{name}:{c}" for c in RESULTANT_COMPONENTS)
-                                        if resultant else "")})
+                                        if resultant else ""),
+                         "label": f"{BASE_MOMENT_LABEL} {name}:{s}" if name == base else ""})
     return with_item_columns(pd.DataFrame(rows))
 
 

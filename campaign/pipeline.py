@@ -55,6 +55,7 @@ import pandas as pd
 from mcloads.inputs.forcing import make_batch
 from mcloads.models.liftoff import (Contact, ModeSet, SparseForce, residual_flexibility_row,
                                     solve_liftoff)
+from mcloads.models.errors import InputError
 from mcloads.models.library import load_vehicle, vehicle_info
 from mcloads.models.recovery import AccelerationLTM, DisplacementLTM, Extrema, LoadRecovery
 
@@ -184,9 +185,8 @@ def build_axis(cfg: CampaignConfig, axis: str, forced_dofs: tuple,
                 for name, m in (("pad", pad), ("free", free))}
     contact = None
     if axis == "longitudinal":
-        info = vehicle_info(vehicle)
-        i = pad.dof_index(info.launcher_node, "x")
-        k = float(np.asarray(pad.stiffness)[i, i] - np.asarray(free.stiffness)[i, i])
+        i = pad.dof_index(vehicle_info(vehicle).launcher_node, "x")
+        k = launcher_contact_stiffness(vehicle, pad, free, int(i))
         # contact deflection by mode acceleration: the retained modes plus the residual
         # static flexibility, so liftoff is found where the launcher force reaches zero
         residual = tuple(residual_flexibility_row(m.flex_f, sets[name], int(i))
@@ -196,6 +196,21 @@ def build_axis(cfg: CampaignConfig, axis: str, forced_dofs: tuple,
     kept_accels = tuple(accel_items.index(n) for n in required if n in accel_items)
     return AxisModels(axis, pad, free, sets, mass, load_items, accel_items, parts_items,
                       tuple(forced_dofs), gravity, recovery, contact, kept_loads, kept_accels)
+
+
+def launcher_contact_stiffness(vehicle: str, pad, free, i: int) -> float:
+    """Axial launcher contact stiffness [force/length] at DOF ``i``: ``K_pad - K_free`` on
+    the diagonal when both models carry a stiffness matrix (stick models), else the
+    vehicle's ``[roles.launcher] contact_stiffness`` (modal data; required there by
+    :func:`mcloads.campaign.config.check_vehicle_for_event`)."""
+    if pad.stiffness is not None and free.stiffness is not None:
+        return float(np.asarray(pad.stiffness)[i, i] - np.asarray(free.stiffness)[i, i])
+    k = vehicle_info(vehicle).launcher.contact_stiffness
+    if k is None or not k > 0:
+        raise InputError(f"vehicle {vehicle}: [roles.launcher] contact_stiffness",
+                         "an axial contact stiffness > 0 [force/length] (the modal data "
+                         "carries no stiffness matrix)", k)
+    return float(k)
 
 
 def _monitor_for_axis(monitor: tuple, axis: str) -> tuple:

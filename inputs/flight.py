@@ -370,8 +370,23 @@ def _check_nodes(nodes, where, model_nodes, p):
               detail="not in the model")
 
 
-def _control(table, w, model_nodes, p) -> Control | None:
-    gimbals = table.get("gimbals", {"64": 352900.0, "52": 72176.0})
+def _default_gimbals(vehicle) -> dict | None:
+    """``{gimbal node: nominal thrust}`` of the vehicle's engine roles with a thrust."""
+    if vehicle is None:
+        return None
+    out = {}
+    for e in vehicle.info.engines.values():
+        if e.thrust is not None and e.thrust > 0:
+            out[str(e.gimbal)] = out.get(str(e.gimbal), 0.0) + float(e.thrust)
+    return out or None
+
+
+def _control(table, w, model_nodes, p, vehicle=None) -> Control | None:
+    gimbals = table.get("gimbals", _default_gimbals(vehicle))
+    if gimbals is None:
+        p.add(f"{w} gimbals", "a table {node = thrust share or thrust, ...} (the vehicle's "
+              "engine roles give no thrust)", None, detail="missing key")
+        return None
     expected = "a table {node = thrust share or thrust (any unit), ...}"
     if not (isinstance(gimbals, dict) and gimbals):
         p.add(f"{w} gimbals", expected, gimbals)
@@ -408,7 +423,7 @@ FLIGHT_KEYS = {"trajectory", "aero_coefficients", "autopilot", "gains", "gimbals
 
 
 def parse_flight_spec(table: dict, where: str, system: UnitSystem, *, model_nodes=None,
-                      base_dir=".", campaign: dict | None = None) -> FlightSpec:
+                      base_dir=".", campaign: dict | None = None, vehicle=None) -> FlightSpec:
     """Validate ``[inputs]``, ``[winds]`` and ``[flight]`` of a flight-winds campaign.
 
     Parameters
@@ -425,6 +440,9 @@ def parse_flight_spec(table: dict, where: str, system: UnitSystem, *, model_node
         Folder relative file paths are resolved against.
     campaign : dict
         ``{"dt", "duration", "sampling", "seed", "n_cases"}`` from [time] / [campaign].
+    vehicle : mcloads.models.vehicle.Vehicle, optional
+        The campaign's vehicle: its engine roles' gimbal nodes and thrusts are the default
+        ``gimbals``; its flight-condition damping table is the default ``modal_damping``.
 
     Raises
     ------
@@ -462,12 +480,16 @@ def parse_flight_spec(table: dict, where: str, system: UnitSystem, *, model_node
     t0, pre, dt, dur = _window(ft, w, system, campaign, traj, p)
     azimuth = _quantity(ft, "azimuth", "angle", system, w, p, default=math.radians(90.0))
     autopilot = _autopilot(ft, w, p)
-    control = _control(ft, w, model_nodes, p)
+    control = _control(ft, w, model_nodes, p, vehicle)
     gust = _gust(ft.get("gust"), f"{where}: [flight.gust]", system, p)
     ae = _aeroelastic(ft.get("aeroelastic"), f"{where}: [flight.aeroelastic]", p)
-    damping = ft.get("modal_damping", "table_5_3")
-    if damping not in ("table_5_3", "model"):
-        p.add(f"{w} modal_damping", "one of ['table_5_3', 'model']", damping)
+    has_table = vehicle is not None and vehicle.flight_damping("flight", 1, [False]) is not None
+    damping = ft.get("modal_damping", "vehicle" if has_table else "model")
+    if damping not in ("vehicle", "model"):
+        p.add(f"{w} modal_damping", "one of ['vehicle', 'model']", damping)
+    elif damping == "vehicle" and vehicle is not None and not has_table:
+        p.add(f"{w} modal_damping", "'model' (the vehicle gives no damping table for its "
+              "flight condition: [conditions.flight] damping, docs/vehicle.md)", damping)
     disp = _dispersions(ft.get("dispersions", {}), f"{where}: [flight.dispersions]", system, p)
     p.raise_if_any()
     spec = FlightSpec(system, where, dt, dur, t0, pre, azimuth, traj, tsrc, aero, asrc, control,

@@ -211,8 +211,8 @@ class ReleaseSpec:
     """Release method (registry object), launcher nodes and optional unsymmetric release."""
 
     method: object
-    node: str = "70"
-    lateral_node: str = "70"
+    node: str
+    lateral_node: str
     full_thrust_fraction: float = 0.95
     unsymmetric: UnsymmetricRelease | None = None
 
@@ -539,24 +539,59 @@ def _check_node(node, where, model_nodes, problems):
     return True
 
 
-def _parse_engine(name, table, where, system, problems, model_nodes, base_dir, libraries):
+def _engine_role(table, w, problems, vehicle):
+    """The vehicle's engine role named by ``role`` (``[roles.engines.<role>]`` of the
+    vehicle file, docs/vehicle.md), or None."""
+    if "role" not in table or vehicle is None:
+        return None  # no vehicle: its problems were reported where it is named
+    name = table["role"]
+    roles = dict(vehicle.info.engines) if vehicle is not None else {}
+    if not isinstance(name, str) or name not in roles:
+        problems.add(f"{w} role", "an engine role of the vehicle ("
+                     + (", ".join(map(repr, roles)) or "it names none") + ")", name)
+        return None
+    return roles[name]
+
+
+def _role_buildup(buildup, role, vehicle):
+    """``buildup`` with the engine role's thrust-curve library (``[roles.engines.*] curves``,
+    a folder relative to the vehicle file, or ``"default"``) where a curve buildup names
+    none."""
+    if role is None or not isinstance(buildup, dict) or buildup.get("model") != "curve":
+        return buildup
+    if "library" in buildup or not role.curves:
+        return buildup
+    lib = role.curves
+    if lib != "default" and not Path(lib).is_absolute():
+        lib = str(Path(vehicle.path).parent / lib)
+    return {**buildup, "library": lib}
+
+
+def _parse_engine(name, table, where, system, problems, model_nodes, base_dir, libraries,
+                  vehicle=None):
     w = f"{where}: [engines.{name}]"
     if not isinstance(table, dict):
         problems.add(w, "a table", table)
         return None
-    used = {"node", "lateral_node", "moment_node", "start_delay", "buildup", "misalignment"}
-    node = table.get("node")
-    if node is None:
-        problems.add(f"{w} node", "a node name", None, detail="missing key")
+    used = {"node", "lateral_node", "moment_node", "start_delay", "buildup", "misalignment",
+            "role"}
+    role = _engine_role(table, w, problems, vehicle)
+    node = table.get("node", role.node if role is not None else None)
+    if node is None and "role" in table:
+        node = ""  # an unusable role or vehicle, reported already: no cascade
+    elif node is None:
+        problems.add(f"{w} node", "a node name (or role = an engine role of the vehicle)", None,
+                     detail="missing key")
     else:
         _check_node(node, f"{w} node", model_nodes, problems)
-    lateral = table.get("lateral_node", node)
+    lateral = table.get("lateral_node", role.gimbal if role is not None else node)
     if "lateral_node" in table:
         _check_node(lateral, f"{w} lateral_node", model_nodes, problems)
-    moment = table.get("moment_node", lateral)
+    moment = table.get("moment_node", role.moment_node if role is not None else lateral)
     if "moment_node" in table:
         _check_node(moment, f"{w} moment_node", model_nodes, problems)
-    arm = _suffixed(table, "arm", "length", system, w, problems, used, default=0.0)
+    arm = _suffixed(table, "arm", "length", system, w, problems, used,
+                    default=float(role.arm) if role is not None else 0.0)
     az = _suffixed(table, "azimuth", "angle", system, w, problems, used, default=0.0)
     stagger = _suffixed(table, "stagger", "time", system, w, problems, used, default=0.0)
     if arm < 0:
@@ -564,8 +599,9 @@ def _parse_engine(name, table, where, system, problems, model_nodes, base_dir, l
     _unknown(table, used, w, problems)
     delay = problems.capture(parse_distribution, table.get("start_delay", 0.0),
                              f"{where}: [engines.{name}.start_delay]", system, "time")
-    buildup = _parse_buildup(table.get("buildup"), f"{where}: [engines.{name}.buildup]", system,
-                             problems, base_dir, libraries)
+    buildup = _parse_buildup(_role_buildup(table.get("buildup"), role, vehicle),
+                             f"{where}: [engines.{name}.buildup]", system, problems, base_dir,
+                             libraries)
     mis = parse_misalignment(table.get("misalignment"),
                              f"{where}: [engines.{name}.misalignment]", system, problems)
     if buildup is None or delay is None:
@@ -574,7 +610,7 @@ def _parse_engine(name, table, where, system, problems, model_nodes, base_dir, l
                   mis)
 
 
-def _parse_release(table, where, system, problems, model_nodes):
+def _parse_release(table, where, system, problems, model_nodes, vehicle=None):
     w = f"{where}: [release]"
     if not isinstance(table, dict):
         problems.add(w, "a [release] table with method = 'free' | 'instantaneous' | 'controlled'",
@@ -582,8 +618,14 @@ def _parse_release(table, where, system, problems, model_nodes):
         return None
     method = parse_release_method(table, w, system, problems)
     _release_keys(table, w, problems)
-    node = table.get("node", "70")
-    _check_node(node, f"{w} node", model_nodes, problems)
+    launcher = vehicle.info.launcher_node if vehicle is not None else None
+    node = table.get("node", launcher)
+    if node is None:
+        problems.add(f"{w} node", "a node name (the vehicle names no launcher node)", None,
+                     detail="missing key")
+        node = ""
+    else:
+        _check_node(node, f"{w} node", model_nodes, problems)
     lateral = table.get("lateral_node", node)
     if "lateral_node" in table:
         _check_node(lateral, f"{w} lateral_node", model_nodes, problems)
@@ -708,7 +750,7 @@ def _sampling_where(where, campaign) -> str:
 
 def parse_liftoff_spec(table: dict, where: str, system: UnitSystem, model_nodes=None,
                        vehicle_weight: float | None = None, base_dir=".",
-                       campaign: dict | None = None) -> LiftoffSpec:
+                       campaign: dict | None = None, vehicle=None) -> LiftoffSpec:
     """Validate the ``[inputs]``, ``[engines]`` and ``[release]`` tables of a campaign file.
 
     Parameters
@@ -730,6 +772,9 @@ def parse_liftoff_spec(table: dict, where: str, system: UnitSystem, model_nodes=
         ``{"dt", "duration", "sampling", "seed", "n_cases"}`` from the campaign's own
         ``[time]`` and ``[campaign]`` tables. When given, ``[inputs]`` may hold only
         ``gravity`` and ``[[inputs.correlate]]`` groups (no time grid or sampling keys).
+    vehicle : mcloads.models.vehicle.Vehicle, optional
+        The campaign's vehicle: its roles give the defaults of ``[release] node`` (the
+        launcher node) and of ``[engines.*]`` with ``role = ...``.
 
     Returns
     -------
@@ -756,10 +801,11 @@ def parse_liftoff_spec(table: dict, where: str, system: UnitSystem, model_nodes=
         problems.add(f"{where}: [engines]", "one sub-table per engine", eng_table)
         eng_table = {}
     for name, et in eng_table.items():
-        e = _parse_engine(name, et, where, system, problems, model_nodes, base_dir, libraries)
+        e = _parse_engine(name, et, where, system, problems, model_nodes, base_dir, libraries,
+                          vehicle)
         if e is not None:
             engines.append(e)
-    release = _parse_release(table["release"], where, system, problems, model_nodes)
+    release = _parse_release(table["release"], where, system, problems, model_nodes, vehicle)
     problems.raise_if_any()
     spec = LiftoffSpec(system, dt, duration, gravity, tuple(engines), release, plan,
                        vehicle_weight, where)

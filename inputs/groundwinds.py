@@ -48,13 +48,6 @@ from mcloads.models.units import UnitSystem, to_system
 TABLE_3_1_KT = {"ETR": {95.0: 14.0, 99.0: 18.4, 99.9: 23.0}, "WTR": {95.0: 16.0, 99.0: 20.0}}
 """The 99.9 % ETR value (23.0 kt) is read through a garbled OCR line; WTR prints no value."""
 
-# Outer mould line of the library Atlas/Centaur/Surveyor lateral model, nose to base:
-# fairing 1-7, Centaur 15-21, Atlas 22-46 (slosh attachments 80-83 lie inside the tank
-# line, not included), booster section 54, 55, 70, 56-59 (Sta -20 .. 1267 in).
-ATLAS_CENTAUR_AERO_NODES = (
-    "1", "2", "3", "4", "5", "6", "7", "15", "16", "17", "18", "19", "20", "21", "22", "23",
-    "24", "25", "26", "27", "28", "29", "30", "31", "32", "33", "34", "35", "36", "37", "38",
-    "39", "40", "41", "42", "43", "44", "45", "46", "54", "55", "70", "56", "57", "58", "59")
 PARAMS = ("reference_speed", "direction", "drag_coefficient", "lift_coefficient")
 LENGTH_KEYS = ("diameter", "pad_height", "reference_height")
 SUFFIX_UNITS = {"ft": "ft", "in": "in", "m": "m"}
@@ -161,8 +154,13 @@ def _reference_speed(t, w, system, problems):
     return problems.capture(parse_distribution, raw, where, system, "velocity")
 
 
-def _nodes(t, w, problems, model_nodes):
-    nodes = t.get("nodes", list(ATLAS_CENTAUR_AERO_NODES))
+def _nodes(t, w, problems, model_nodes, vehicle=None):
+    default = list(vehicle.info.aero_nodes) if vehicle is not None else []
+    nodes = t.get("nodes", default or None)
+    if nodes is None:
+        problems.add(f"{w} nodes", "a list of >= 2 node names, nose first (the vehicle names no "
+                     "aero_nodes role)", None, detail="missing key")
+        return ()
     if not (isinstance(nodes, list) and len(nodes) >= 2 and all(isinstance(n, str) for n in nodes)):
         problems.add(f"{w} nodes", "a list of >= 2 node names (strings), nose first", nodes)
         return ()
@@ -221,7 +219,8 @@ def _plan(table, where, campaign, problems):
 
 
 def parse_ground_wind_spec(table: dict, where: str, system: UnitSystem, *, model_nodes=None,
-                           base_dir=".", campaign: dict | None = None) -> GroundWindSpec:
+                           base_dir=".", campaign: dict | None = None,
+                           vehicle=None) -> GroundWindSpec:
     """Validate ``[ground_winds]`` (and ``[inputs]``, ``[winds]``) of a campaign file.
 
     Parameters
@@ -233,6 +232,8 @@ def parse_ground_wind_spec(table: dict, where: str, system: UnitSystem, *, model
     system : UnitSystem
     model_nodes : collection of str, optional
         Node names of the structural models (``nodes`` must be among them).
+    vehicle : mcloads.models.vehicle.Vehicle, optional
+        The campaign's vehicle: its ``aero_nodes`` role is the default ``nodes``.
     base_dir : path
         Folder that a relative ``[winds] database`` is resolved against.
     campaign : dict, optional
@@ -251,7 +252,8 @@ def parse_ground_wind_spec(table: dict, where: str, system: UnitSystem, *, model
         raise InputError(w, "a [ground_winds] table", t, detail="missing table" if t is None else None)
     check_keys(t, _allowed_keys(), w, problems)
     plan = _plan(table, where, campaign, problems)
-    nodes = _nodes(t, w, problems, None if model_nodes is None else {str(n) for n in model_nodes})
+    nodes = _nodes(t, w, problems, None if model_nodes is None else {str(n) for n in model_nodes},
+                   vehicle)
     diameters = _diameters(t, w, system, problems, nodes)
     pad_height = _suffixed_length(t, "pad_height", w, system, problems)
     h_ref = _suffixed_length(t, "reference_height", w, system, problems, default_si=10 * 0.3048)

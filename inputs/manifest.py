@@ -38,7 +38,8 @@ def declared_distributions(params: dict, n_points: int = 101) -> dict:
                          "choices": [c if isinstance(c, str) else float(c) for c in d.choices],
                          "probabilities": [float(p) for p in d.probabilities]}
         elif hasattr(d, "value"):
-            out[name] = {"dist": kind, "kind": "constant", "value": float(d.value)}
+            value = d.value if isinstance(d.value, str) else float(d.value)  # a curve name
+            out[name] = {"dist": kind, "kind": "constant", "value": value}
         else:
             dist = d.scipy_dist()
             lo, hi = dist.ppf(1e-3), dist.ppf(1 - 1e-3)

@@ -1371,7 +1371,7 @@ def _combination_section(doc, data: CampaignData, html, pdf):
          html, pdf)
 
 
-BASE_MOMENT = "MR_70-71"
+BASE_MOMENT_LABEL = "Base moment (launcher spring moment)"  # = campaign.ground_pipeline's
 GROUND_PLANES = [("drag", None, "Drag", "steady drag plus the 3-sigma gust, along the wind"),
                  ("lift", None, "Lift", "harmonic vortex-shedding load, across the wind"),
                  ("resultant", "combined", "Resultant (combined probability)",
@@ -1383,13 +1383,16 @@ GROUND_PLANES = [("drag", None, "Drag", "steady drag plus the 3-sigma gust, alon
 def _ground_winds_section(doc, data: CampaignData, summary):
     if data.event != "ground-winds" or "base" not in summary.columns:
         return
-    s = summary[summary["base"] == BASE_MOMENT]
+    if "label" not in summary.columns:
+        return
+    s = summary[summary["label"].fillna("").astype(str).str.startswith(BASE_MOMENT_LABEL)]
     if not len(s):
         return
+    base = str(s["base"].iloc[0])
     sec = doc.section("ground-winds", "Ground winds: base moment")
     has_bounds = np.isfinite(s["design_max"]).any()
     sec.blocks.append(Para(
-        f"Design values of the base moment {BASE_MOMENT} (launcher spring moment) on the "
+        f"Design values of the base moment {base} (launcher spring moment) on the "
         "pad, per component: drag and lift, and the two resultants of S66 3.3.3 (see "
         "docs/winds.md). Steady-state loads: no time of the extreme. "
         + ("Design bound: the statistics' P/confidence bound of the per-case extremes."
@@ -1411,7 +1414,7 @@ def _ground_winds_section(doc, data: CampaignData, summary):
                      num(r.get(f"mean_{side}")), meaning))
     if not rows:
         return
-    doc.table(sec, f"Base moment {BASE_MOMENT}: design values per component (governing "
+    doc.table(sec, f"Base moment {base}: design values per component (governing "
                    "side; values in the unit of the Unit column; resultants are "
                    "magnitudes, max side only).",
               ["Component", "Item", "Unit", "Design bound", "Bound method",

@@ -325,9 +325,19 @@ class CampaignData:
 
     # -- the remaining small tables ----------------------------------------------------
     def sensitivity_for(self, items) -> pd.DataFrame | None:
-        p = self.root / "sensitivity.parquet"
+        return self._rows_for("sensitivity.parquet", items)
+
+    def _rows_for(self, name: str, items) -> pd.DataFrame | None:
+        """Rows of ``name`` whose ``item`` is in ``items`` (None without the file; an empty
+        table -- nothing dispersed, too few cases -- gives its empty frame, not an error)."""
+        import pyarrow as pa
+
+        p = self.root / name
         if not p.exists():
             return None
+        schema = pq.read_schema(p)
+        if "item" not in schema.names or pa.types.is_null(schema.field("item").type):
+            return pq.read_table(p).to_pandas()  # empty: its item column has no type
         return pq.read_table(p, filters=[("item", "in", list(items))]).to_pandas()
 
     def envelopes(self) -> pd.DataFrame | None:
@@ -343,10 +353,7 @@ class CampaignData:
             return None
 
     def convergence_for(self, items) -> pd.DataFrame | None:
-        p = self.root / "convergence.parquet"
-        if not p.exists():
-            return None
-        return pq.read_table(p, filters=[("item", "in", list(items))]).to_pandas()
+        return self._rows_for("convergence.parquet", items)
 
 
 MAGNITUDE_PLANES = ("resultant", "magnitude")

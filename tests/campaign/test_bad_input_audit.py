@@ -365,7 +365,24 @@ def test_unknown_vehicle_is_one_error_not_a_cascade(capsys, tmp_path):
     code, err = validate(capsys, tmp_path, text)
     assert code == 2
     assert err.count("\n") == 1, err
-    assert "[model] vehicle: expected one of 'atlas-centaur-surveyor', found 'saturn-v'" in err
+    assert ("[model] vehicle: expected a library vehicle (one of 'atlas-centaur-surveyor') or "
+            "the path of a vehicle.toml (docs/vehicle.md), found 'saturn-v'") in err
+
+
+def test_bad_vehicle_file_is_its_own_errors_not_a_cascade(capsys, tmp_path):
+    # a vehicle file with one bad row: that one line, no node errors of the inputs after it
+    from mcloads.campaign.config import example_folder_files
+
+    for rel, data in example_folder_files("vehicle-beam").items():
+        (tmp_path / "v" / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / "v" / rel).write_bytes(data)
+    nodes = tmp_path / "v" / "nodes.csv"
+    nodes.write_text(nodes.read_text().replace("5,240,800,", "5,240,heavy,"))
+    text = sub(example_text("liftoff"), r'^vehicle = "[^"]*"', 'vehicle = "v/vehicle.toml"')
+    code, err = validate(capsys, tmp_path, text)
+    assert code == 2 and "Traceback" not in err
+    assert err.count("\n") == 1, err
+    assert "v/nodes.csv line 6 weight" in err and "'heavy'" in err
 
 
 # ---- 9. thrust libraries -------------------------------------------------------------------

@@ -95,9 +95,11 @@ def test_hash_ignores_key_order_but_not_values():
     assert config_hash(a) != config_hash({"x": 2, "y": {"a": 3, "b": 2}})
 
 
-def test_si_campaign_converts_imperial_strings():
-    cfg = config_from_dict(dict(BASE, units="m-N-s"), "c.toml")
-    assert cfg.units == "m-N-s" and cfg.time.dt == pytest.approx(0.002)
+def test_campaign_and_vehicle_must_share_one_unit_system():
+    # the embedded vehicle is in-lbf-s: an m-N-s campaign on it would mix systems
+    with pytest.raises(InputError, match=r"c\.toml: \[model\] vehicle: expected a vehicle in "
+                       r"the campaign's unit system 'm-N-s'.*found 'in-lbf-s'"):
+        config_from_dict(dict(BASE, units="m-N-s"), "c.toml")
 
 
 def test_time_step_must_resolve_the_highest_retained_mode():
@@ -114,8 +116,16 @@ def test_too_many_modes_is_an_error():
 
 
 def test_unknown_vehicle_lists_choices():
-    with pytest.raises(InputError, match="vehicle: expected one of 'atlas-centaur-surveyor'"):
+    with pytest.raises(InputError, match=r"vehicle: expected a library vehicle \(one of "
+                       r"'atlas-centaur-surveyor'\) or the path of a vehicle.toml"):
         _cfg(model={"vehicle": "saturn-v"})
+
+
+def test_missing_vehicle_file_is_named(tmp_path):
+    with pytest.raises(InputError, match=r"\[model\] vehicle: expected the path of an existing "
+                       r"vehicle.toml.*found 'no/such/vehicle.toml'"):
+        config_from_dict(dict(BASE, model={"vehicle": "no/such/vehicle.toml"}),
+                         str(tmp_path / "c.toml"))
 
 
 def test_design_choices_are_the_statistics_methods():

@@ -188,7 +188,7 @@ def test_bad_spec_values_rejected(example, path, value, text):
 
 
 def test_free_release_case(example):
-    t = _with(example, ("release",), {"method": "free"})
+    t = _with(example, ("release",), {"method": "free", "node": "70"})
     spec = parse_liftoff_spec(t, "liftoff.toml", IN_LBF_S, NODES, WEIGHT_LBF)
     c = make_case(spec, 0)
     assert not c.axial["70:x"].any()

@@ -11,6 +11,7 @@ from mcloads.inputs.groundwinds import (TABLE_3_1_KT, fit_weibull_to_percentiles
                                         parse_ground_wind_spec, table_3_1_weibull)
 from mcloads.inputs.sampling import SamplingPlan
 from mcloads.models.errors import InputError
+from mcloads.models.library import get_vehicle
 from mcloads.models.units import IN_LBF_S, M_N_S
 
 GOOD = "altitude [m],u [m/s],v [m/s]\n0,1.0,2.0\n25,1.5,2.5\n50,2.0,3.0\n"
@@ -129,15 +130,19 @@ def test_weibull_fits_table_3_1():
 CAMPAIGN = {"dt": 0.001, "duration": 1.0, "sampling": "random", "seed": 1, "n_cases": 4}
 
 
+ACS = get_vehicle("atlas-centaur-surveyor")
+
+
 def test_ground_wind_spec_parameters_and_errors():
+    # the vehicle's aero_nodes role is the default node list
     spec = parse_ground_wind_spec({"ground_winds": {"pad_height_ft": 20.0}}, "g.toml", IN_LBF_S,
-                                  campaign=CAMPAIGN)
+                                  campaign=CAMPAIGN, vehicle=ACS)
     assert set(spec.parameters) == {"ground_winds.reference_speed", "ground_winds.direction",
                                     "ground_winds.drag_coefficient", "ground_winds.lift_coefficient"}
     assert spec.pad_height == pytest.approx(240.0) and spec.reference_height == pytest.approx(120.0)
     const = parse_ground_wind_spec({"ground_winds": {"pad_height_m": 0.0, "reference_speed": {
         "dist": "table_3_1", "range": "WTR", "percentile": 99}}}, "g.toml", IN_LBF_S,
-        campaign=CAMPAIGN)
+        campaign=CAMPAIGN, vehicle=ACS)
     assert const.parameters["ground_winds.reference_speed"].value == pytest.approx(20 * 20.2537, rel=1e-4)
     with pytest.raises(InputError) as exc:
         parse_ground_wind_spec({"ground_winds": {"pad_height_ft": -1, "strouhal": 2,
@@ -149,6 +154,6 @@ def test_ground_wind_spec_parameters_and_errors():
     with_winds = parse_ground_wind_spec({"ground_winds": {"pad_height_ft": 0.0,
                                                           "direction": "sounding"},
                                          "winds": {"database": "default"}}, "g.toml", IN_LBF_S,
-                                        campaign=CAMPAIGN)
+                                        campaign=CAMPAIGN, vehicle=ACS)
     assert winds.SOUNDING_PARAMETER in with_winds.parameters
     assert "ground_winds.direction" not in with_winds.parameters

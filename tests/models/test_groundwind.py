@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from mcloads.inputs.groundwinds import ATLAS_CENTAUR_AERO_NODES
+from mcloads.models.library import vehicle_info
 from mcloads.models import groundwind as gw
 from mcloads.models.library import load_vehicle
 
@@ -19,7 +19,7 @@ D = 120.0                              # 10 ft [in]
 def pad():
     m = load_vehicle("atlas-centaur-surveyor", axis="lateral", condition="pad", n_modes=15,
                      damping=0.005)
-    nodes = ATLAS_CENTAUR_AERO_NODES
+    nodes = vehicle_info("atlas-centaur-surveyor").aero_nodes  # the outer mould line role
     st = np.array([m.node_station[n] for n in nodes])
     geom = gw.pad_geometry(nodes, st, np.full(st.size, D), st[0], st[-1], PAD)
     y = np.array([m.dof_index(n, "y") for n in nodes])
