@@ -309,6 +309,14 @@ class LiftoffContext(ContextOutputs):
         cols = {"t": t}
         for k, e in enumerate(self.spec.engines):
             cols[f"thrust:{e.name}"] = _engine_thrust(self.spec, forcing, e)
+        if "launcher_force" in hist:  # the launcher's force only: not an engine's thrust
+            from mcloads.inputs.forcing import engine_axial_force  # applied at the same DOF
+
+            node = vehicle_info(self.cfg.model.vehicle).launcher_node
+            for e in self.spec.engines:
+                if str(e.node) == str(node):
+                    hist["launcher_force"] = hist["launcher_force"] - engine_axial_force(
+                        e, forcing.t, forcing.parameters).reshape(-1)
         cols.update(hist)
         ext = pd.concat(frames, ignore_index=True).sort_values(["case_id", "item"],
                                                                kind="mergesort")

@@ -301,6 +301,14 @@ def _direction(engine: Engine, df: pd.DataFrame):
     return misalignment_direction(engine.misalignment.model, vals)
 
 
+def engine_axial_force(engine: Engine, t: np.ndarray, df: pd.DataFrame) -> np.ndarray:
+    """Axial force of ``engine`` on its node, ``cos(misalignment) * thrust`` (n_cases,
+    n_steps) [force unit]: exactly the term :func:`make_batch` adds at ``<node>:x``."""
+    thrust, _, _ = engine_thrust(engine, t, df)
+    c_x, _, _ = _direction(engine, df)
+    return c_x * thrust
+
+
 class _Dofs:
     """Accumulates (n_cases, n_steps) histories per DOF name, keeping first-seen order."""
 

@@ -1081,7 +1081,13 @@ def _common_prefix(labels) -> str:
 
 
 def _interface_title(summary: pd.DataFrame, name: str) -> str:
+    """The vehicle's label of the interface (the common start of its items' labels, e.g.
+    "Atlas/Centaur Sta 412") with its name, else the name and station."""
     d = I.interface_items(summary, name)
+    label = _common_prefix([I.text(r, "label") for _, r in d.iterrows()]).strip() \
+        if len(d) else ""
+    if label:
+        return f"{label} ({name})"
     st = pd.to_numeric(d.loc[d["kind"] != "N", "station"], errors="coerce").dropna() \
         if len(d) else pd.Series(dtype=float)
     return name + (f" (Sta {num(st.mode().iloc[0])} in)" if len(st) else "")

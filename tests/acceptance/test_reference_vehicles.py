@@ -177,6 +177,10 @@ def test_three_mass_events_match_solve_ivp(three_mass_run):
     for k_step, t_ref in ((k_lift, lift_ref), (k_back, recontact_ref), (k_relift, relift_ref)):
         # the event lies in (t_{k-1}, t_k] of the first step of the new segment
         assert t[k_step] - DT < t_ref <= t[k_step] + 1e-12
+    # the launcher force history is the contact force (compression: -P), not the thrust of
+    # the engine that acts at the same node (free release: no mechanism force)
+    p = h["P_3-G_at3"].to_numpy()
+    np.testing.assert_allclose(h["launcher_force"], -p, rtol=0, atol=1e-9 * np.abs(p).max())
 
 
 def test_three_mass_peak_forces_match_solve_ivp(three_mass_run):

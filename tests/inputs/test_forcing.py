@@ -220,7 +220,7 @@ def test_manifest_records_the_declared_distributions(tmp_path):
     from mcloads.inputs.manifest import DECLARED_KEY, declared_distributions, write_manifest
 
     params = {"a": Normal(0.0, 2.0, "s"), "b": Choice(("x", "y"), (0.25, 0.75), "-"),
-              "c": Constant(3.0, "lbf")}
+              "c": Constant(3.0, "lbf"), "d": Constant("curve_a", "-")}
     decl = declared_distributions(params)
     assert decl["a"]["kind"] == "continuous"
     x = np.array(decl["a"]["x"])
@@ -229,7 +229,9 @@ def test_manifest_records_the_declared_distributions(tmp_path):
     assert decl["b"] == {"dist": "Choice", "kind": "choice", "choices": ["x", "y"],
                          "probabilities": [0.25, 0.75]}
     assert decl["c"]["value"] == 3.0
-    df = pd.DataFrame({"case_id": [0], "a": [0.1], "b": ["x"], "c": [3.0]})
-    path = write_manifest(df, tmp_path / "m.parquet", {"case_id": "-", "a": "s", "b": "-", "c": "lbf"},
+    assert decl["d"]["value"] == "curve_a"  # a constant curve name (was float(): a traceback)
+    df = pd.DataFrame({"case_id": [0], "a": [0.1], "b": ["x"], "c": [3.0], "d": ["curve_a"]})
+    path = write_manifest(df, tmp_path / "m.parquet", {"case_id": "-", "a": "s", "b": "-", "c": "lbf",
+                                                       "d": "-"},
                           decl)
     assert json.loads(pq.read_schema(path).metadata[DECLARED_KEY]) == decl
