@@ -100,11 +100,31 @@ class Table:
         return value
 
     def string(self, key, default=_MISSING, choices: Iterable[str] | None = None) -> str | None:
-        choices = tuple(choices) if choices is not None else None
-        check = None
-        if choices:
-            check = lambda v: None if v in choices else "one of " + ", ".join(map(repr, choices))  # noqa: E731
-        return self._get(key, default, (str,), "a string", check)
+        """A string; with ``choices``, a name among them, read by :meth:`name`."""
+        if choices is not None:
+            return self.name(key, choices, default)
+        return self._get(key, default, (str,), "a string")
+
+    def name(self, key, choices: Iterable[str], default=_MISSING) -> str | None:
+        """A key that names something (``event``, ``units``, ``sampling``, ...): its type is
+        checked before any lookup (:func:`mcloads.inputs.distributions.name_error`, the
+        inputs layer's reader of the same keys), so a list, a table or a number is one
+        error ``expected a name (one of 'a', 'b'), found [...]``. Returns the value, the
+        default when absent, or None when it is not a string (no default substituted: the
+        caller sees the value is unusable and reports nothing more about it); a string not
+        among ``choices`` is reported and returned as it is."""
+        from mcloads.inputs.distributions import name_error
+
+        choices = tuple(choices)
+        value = self.raw(key, default)
+        if value is None or (default is not _MISSING and value is default):
+            return value
+        expected = "one of " + ", ".join(map(repr, choices))
+        err = name_error(value, choices, self.key_where(key), expected)
+        if err is not None:
+            self.problems.add(err)
+            return value if isinstance(value, str) else None
+        return value
 
     def boolean(self, key, default=_MISSING) -> bool | None:
         return self._get(key, default, (bool,), "true or false")
@@ -121,7 +141,8 @@ class Table:
 
     def number(self, key, default=_MISSING, minimum=None, maximum=None, exclusive_min=False,
                dimension: str | None = None) -> float | None:
-        """A float; with ``dimension``, a quantity converted to the campaign system."""
+        """A float; with ``dimension``, a quantity converted to the campaign system. Out of
+        its bounds: one problem, and None (so one mistake is one message)."""
         value = self.raw(key, default)
         if value is None or (default is not _MISSING and value is default):
             return value
@@ -142,8 +163,10 @@ class Table:
         if minimum is not None and (x <= minimum if exclusive_min else x < minimum):
             op = ">" if exclusive_min else ">="
             self.problems.add(InputError(where, f"a number {op} {minimum}{unit}", value))
+            return None  # unusable: the caller's further checks of it add nothing
         if maximum is not None and x > maximum:
             self.problems.add(InputError(where, f"a number <= {maximum}{unit}", value))
+            return None
         return x
 
     def string_list(self, key, default=_MISSING) -> list[str] | None:

@@ -71,6 +71,129 @@ def check_keys(table: dict, allowed, where: str, problems: Problems, required=()
             problems.add(f"{where} {key}", "this key to be present", None, detail="missing key")
 
 
+REQUIRED = object()
+"""``default`` of :func:`name_value` for a required key."""
+
+
+def choices_text(choices) -> str:
+    """``"one of ['a', 'b']"`` (the list in the given order)."""
+    return f"one of {list(choices)}"
+
+
+def name_error(value, choices, where: str, expected: str | None = None,
+               missing_detail: str | None = "missing key") -> InputError | None:
+    """The one problem of a value that must be a name (a string among ``choices``).
+
+    The type is checked before any lookup, so a list, a table or a number where a name
+    belongs is one clear error (``expected a name (one of ['a', 'b']), found ['a']``),
+    never a TypeError of an unhashable dict key. ``choices`` None: any string. ``value``
+    None: a missing key (``missing_detail``). None when the value is fine.
+    """
+    what = expected or (choices_text(choices) if choices is not None else "a name (string)")
+    if value is None:
+        return InputError(where, what, None, detail=missing_detail)
+    if not isinstance(value, str):
+        return InputError(where, what if what.startswith("a name") else f"a name ({what})",
+                          value)
+    if choices is not None and value not in choices:
+        return InputError(where, what, value)
+    return None
+
+
+def name_value(table, key: str, choices, where: str, problems: Problems, *,
+               default=REQUIRED, expected: str | None = None,
+               missing_detail: str | None = "missing key"):
+    """``table[key]`` checked as a name among ``choices`` (None: any string), or ``default``
+    when absent; None (one problem recorded in ``problems``, at ``"<where> <key>"``) when it
+    is missing and required, not a string or not a choice. The one reader of every
+    name-valued key of the inputs layer (dist, method, model, range, autopilot, ...)."""
+    if not isinstance(table, dict) or key not in table:
+        if default is not REQUIRED:
+            return default
+        value = None
+    else:
+        value = table[key]
+    err = name_error(value, choices, f"{where} {key}", expected, missing_detail)
+    if err is not None:
+        problems.extend(err)
+        return None
+    return value
+
+
+KEY_UNIT_ALIASES = {"ft_s": "ft/s", "m_s": "m/s", "in_s": "in/s"}
+"""Unit spellings allowed in key names where the unit has a slash (``amplitude_ft_s``)."""
+
+
+def _key_unit(suffix: str, units) -> str | None:
+    """The unit named by a key suffix (``"ms"``, ``"ft_s"`` -> ``"ft/s"``), or None."""
+    from mcloads.models.units import UNITS
+
+    if units is not None:
+        return units.get(suffix)
+    unit = KEY_UNIT_ALIASES.get(suffix, suffix)
+    return unit if unit in UNITS else None
+
+
+def suffixed_keys(table, base: str, units=None) -> list[str]:
+    """The keys ``<base>_<unit>`` of ``table`` (``t_start_s``, ``arm_in``), in file order;
+    ``units``: ``{suffix: unit}`` allowed (default every unit of :mod:`mcloads.models.units`,
+    with :data:`KEY_UNIT_ALIASES`)."""
+    if not isinstance(table, dict):
+        return []
+    n = len(base) + 1
+    return [k for k in table if isinstance(k, str) and k.startswith(base + "_")
+            and _key_unit(k[n:], units) is not None]
+
+
+def suffixed_value(table, base: str, dimension: str, system: UnitSystem, where: str,
+                   problems: Problems, *, default=REQUIRED, used=None, units=None,
+                   power: int = 1, minimum: float | None = None, exclusive: bool = False,
+                   what: str = "a number"):
+    """The one reader of unit-suffixed keys (``t_start_s``, ``arm_in``, ``diameter_in``,
+    ``reference_area_ft2``) of every event: the value converted to ``system``.
+
+    Two spellings of one setting (``t_start_s`` and ``t_start_ms``) are one error; so are
+    a unit of another dimension, a value that is not a finite number, and a value below
+    ``minimum`` (``exclusive``: at or below it: a length, wavelength, diameter or area
+    that must be > 0). On any problem (one message, at ``"<where> <key>"``) the result is
+    ``default`` (None for a required key); an absent key gives ``default`` or, required,
+    a missing-key problem. ``used`` (a set) collects the keys read; ``units`` restricts the
+    suffixes (``{suffix: unit}``); ``power``: the value's dimension is ``dimension **
+    power`` (2 for an area given in length units squared).
+    """
+    from mcloads.models.units import UNITS
+
+    bad = None if default is REQUIRED else default
+    found = suffixed_keys(table, base, units)
+    if used is not None:
+        used.update(found)
+    label = system.label(dimension) + ("" if power == 1 else str(power))
+    if not found:
+        if default is REQUIRED:
+            problems.add(f"{where} {base}_<unit>", f"{what} with the unit in the key (a "
+                         f"{dimension}{'' if power == 1 else f'^{power}'}), e.g. "
+                         f"{base}_{label.replace('/', '_')}", None, detail="missing key")
+        return bad
+    if len(found) > 1:
+        problems.add(f"{where} {', '.join(found)}", f"one key for {base} (one unit)", found,
+                     detail="two spellings of one setting")
+        return bad
+    key = found[0]
+    unit, value = _key_unit(key[len(base) + 1:], units), table[key]
+    if UNITS[unit][0] != dimension:
+        problems.add(f"{where} {key}", f"a unit of a {dimension} in the key name", unit)
+        return bad
+    if not is_number(value):
+        problems.add(f"{where} {key}", f"{what} (finite)", value)
+        return bad
+    x = float(value) * to_system(unit, system, dimension) ** power
+    if minimum is not None and (x <= minimum if exclusive else x < minimum):
+        problems.add(f"{where} {key}", f"{what} {'>' if exclusive else '>='} {minimum:g}",
+                     value)
+        return bad
+    return x
+
+
 def unit_factor(unit, dimension: str, system: UnitSystem, where: str) -> float:
     """Factor from ``unit`` to ``system``; InputError on an unknown or wrong-dimension unit."""
     if not isinstance(unit, str):
@@ -453,9 +576,11 @@ def parse_distribution(table, where: str, system: UnitSystem, dimension: str = "
         raise InputError(where, "a number, a '<number> <unit>' string or a table "
                          "{dist = ..., ...}", table)
     problems = Problems()
-    name = table.get("dist")
-    if name not in _DIST_KEYS:
-        raise InputError(f"{where} dist", f"one of {sorted(_DIST_KEYS)}", name)
+    err = name_error(table.get("dist"), sorted(_DIST_KEYS), f"{where} dist",
+                     missing_detail=None)
+    if err is not None:
+        raise err
+    name = table["dist"]
     if dimension == LABEL and name not in ("choice", "constant"):
         raise InputError(f"{where} dist", "'choice' or 'constant' for a named (string) parameter", name)
     allowed, required, scaled = _DIST_KEYS[name]
@@ -468,7 +593,8 @@ def parse_distribution(table, where: str, system: UnitSystem, dimension: str = "
         else:
             factor = problems.capture(unit_factor, table["unit"], dimension, system,
                                       f"{where} unit") or 1.0
-    elif "unit" in table and table["unit"] not in ("-", "1"):
+    elif "unit" in table and (not isinstance(table["unit"], str)
+                              or table["unit"] not in ("-", "1")):
         problems.add(f"{where} unit", "'-' (this parameter is dimensionless)", table["unit"])
     if name == "choice":
         dist = _parse_choice(table, where, problems, factor, dimension, label)

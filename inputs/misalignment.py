@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mcloads.inputs.distributions import Problems, check_keys, parse_distribution, subkey
+from mcloads.inputs.distributions import (Problems, check_keys, name_value, parse_distribution,
+                                          subkey)
 
 MISALIGNMENT_MODELS = {"none": (), "rayleigh": ("magnitude", "azimuth"),
                        "components": ("pitch", "yaw")}
@@ -45,9 +46,9 @@ def parse_misalignment(table, where: str, system, problems: Problems) -> Misalig
     if not isinstance(table, dict):
         problems.add(where, "a table with model = 'none' | 'rayleigh' | 'components'", table)
         return MisalignmentSpec()
-    model = table.get("model")
-    if model not in MISALIGNMENT_MODELS:
-        problems.add(f"{where} model", f"one of {sorted(MISALIGNMENT_MODELS)}", model)
+    model = name_value(table, "model", sorted(MISALIGNMENT_MODELS), where, problems,
+                       missing_detail=None)
+    if model is None:
         return MisalignmentSpec()
     names = MISALIGNMENT_MODELS[model]
     check_keys(table, {"model", *names}, where, problems, required=names)

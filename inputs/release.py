@@ -49,8 +49,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mcloads.inputs.distributions import (Constant, Problems, check_keys, parse_distribution,
-                                          subkey)
+from mcloads.inputs.distributions import (Constant, Problems, check_keys, name_value,
+                                          parse_distribution, subkey)
 from mcloads.models.units import to_system
 
 
@@ -336,12 +336,10 @@ RELEASE_PARAMETERS = {
 
 def parse_release_method(table: dict, where: str, system, problems: Problems):
     """Build the release method object of ``table["method"]`` with its parameter table."""
-    method = table.get("method")
-    cls = RELEASE_METHODS.get(method)
-    if cls is None:
-        problems.add(f"{where} method", f"one of {sorted(RELEASE_METHODS)}", method,
-                     detail="missing key" if "method" not in table else None)
+    method = name_value(table, "method", sorted(RELEASE_METHODS), where, problems)
+    if method is None:
         return None
+    cls = RELEASE_METHODS[method]
     params = {}
     for key in sorted(cls.KEYS):
         dim, default = RELEASE_PARAMETERS[key]
@@ -361,7 +359,7 @@ def parse_release_method(table: dict, where: str, system, problems: Problems):
 
 def release_keys(method_name) -> frozenset:
     """Config keys of ``[release]`` specific to a method (empty if unknown)."""
-    cls = RELEASE_METHODS.get(method_name)
+    cls = RELEASE_METHODS.get(method_name) if isinstance(method_name, str) else None
     return cls.KEYS if cls is not None else frozenset()
 
 

@@ -42,7 +42,7 @@ import pandas as pd
 from scipy import special
 from scipy.stats import qmc
 
-from mcloads.inputs.distributions import Problems, is_number
+from mcloads.inputs.distributions import Problems, is_number, name_value
 from mcloads.models.errors import InputError
 
 METHODS = ("random", "lhs", "sobol")
@@ -154,9 +154,7 @@ def parse_sampling_plan(table: dict, where: str) -> SamplingPlan:
     for k in table:
         if k not in allowed:
             p.add(f"{where} {k}", f"one of the keys {sorted(allowed)}", k, detail="unknown key")
-    method = table.get("method", "random")
-    if method not in METHODS:
-        p.add(f"{where} method", f"one of {list(METHODS)}", method)
+    method = name_value(table, "method", METHODS, where, p, default="random")
     seed, n = table.get("seed"), table.get("n_cases")
     if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
         p.add(f"{where} seed", "an integer >= 0", seed)
