@@ -276,12 +276,37 @@ class CampaignConfig:
     @property
     def config_hash(self) -> str:
         """SHA-256 identifying the campaign's results (see :func:`results_hash_input`); for
-        a vehicle file, the digest of the bytes of every file of the vehicle counts too."""
+        a vehicle file, the digest of the bytes of every file of the vehicle counts too, and
+        so do the contents of every user data file the inputs read (:attr:`data_files`:
+        thrust curves, wind soundings, trajectory, aerodynamic table). The shipped data and
+        library vehicles belong to the installed version (recorded in the campaign record):
+        they add nothing, so those campaigns keep their hashes."""
         hashed = results_hash_input(self.raw, self.sampling)
         digest = vehicle_digest(self.model.vehicle)
         if digest is not None:
             hashed = {**hashed, "vehicle_files_sha256": digest}
+        files = self.data_files
+        if files:
+            hashed = {**hashed, "data_files_sha256": {k: v["sha256"] for k, v in files.items()}}
         return config_hash(hashed)
+
+    @property
+    def data_files(self) -> dict:
+        """``{config name: {"path": full path, "kind": ..., "sha256": digest of its bytes
+        now}}`` of the user data files the inputs read (``data_files`` of the parsed spec:
+        ``(config name, full path, kind)``), sorted by name."""
+        triples = getattr(self.inputs, "data_files", ()) or ()
+        return {name: {"path": path, "kind": kind, "sha256": file_sha256(path)}
+                for name, path, kind in sorted(triples)}
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 hex digest of a file's bytes; :class:`InputError` naming it when unreadable."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as exc:
+        raise InputError(str(path), "a readable data file of the campaign", None,
+                         detail=exc.strerror or str(exc)) from None
 
 
 def vehicle_digest(vehicle: str) -> str | None:
@@ -483,8 +508,10 @@ def config_from_dict(raw: dict, source: str, *, model_nodes=None,
     outputs = _outputs(root.table("outputs"))
     statistics = _statistics(root.table("statistics"))
     run = _run(root.table("run"))
-    sections = EVENT_INPUTS.get(event, EVENT_INPUTS["liftoff"])[0]
-    for key in sections:  # validated by mcloads.inputs below
+    sections = EVENT_INPUTS[event][0] if event in EVENTS else ()
+    # validated by mcloads.inputs below; with an unusable event (reported) no input
+    # section is reported unknown: one error for one mistake
+    for key in (sections if event in EVENTS else INPUT_SECTIONS):
         root.raw(key, None)
     root.finish()
     steps_ok = _check_steps(problems, source, time, run)
@@ -495,6 +522,9 @@ def config_from_dict(raw: dict, source: str, *, model_nodes=None,
         vehicle_ok = _capture(problems, check_vehicle_for_event, model.vehicle, event, units,
                               outputs, source) is not None
     model_ok = vehicle_ok and min(model.lateral_modes or 0, model.longitudinal_modes or 0) >= 1
+    if vehicle_ok and event in EVENTS:  # its own check, for every event (ground winds too)
+        model_ok = _capture(problems, check_mode_counts, model, event, source) is not None \
+            and model_ok
     if model_nodes is None and model_ok:  # a real vehicle: the step against its modes
         _capture(problems, check_time_step, model, time, source, EVENT_AXES.get(event, ()))
     n_items = None
@@ -617,7 +647,7 @@ def check_vehicle_for_event(vehicle: str, event: str, units: str, outputs, sourc
     v = get_vehicle(vehicle)
     where = f"{source}: [model] vehicle"
     problems = Problems()
-    if v.info.units != units:
+    if units in SYSTEMS and v.info.units != units:  # an unknown system: reported as units
         problems.add(InputError(where, f"a vehicle in the campaign's unit system {units!r} "
                                 "(mcloads converts nothing inside a vehicle)",
                                 v.info.units, detail=f"{v.path} declares {v.info.units!r}"))
@@ -900,9 +930,31 @@ EVENT_AXES = {
 """Per event, the (axis, condition) models integrated in time, whose modes the step must resolve."""
 
 
+def check_mode_counts(model: ModelConfig, event: str, source: str) -> bool:
+    """InputError when ``[model] <axis>_modes`` exceeds the mode count of a model the event
+    runs on (:data:`EVENT_MODELS`: ground winds' lateral pad model too, which no time step
+    is checked against); a check of its own, whatever the other checks find."""
+    from mcloads.models.library import load_vehicle
+
+    problems = Problems()
+    counts = {"lateral": model.lateral_modes, "longitudinal": model.longitudinal_modes}
+    limit: dict = {}
+    for axis, condition in EVENT_MODELS.get(event, ()):
+        m = load_vehicle(model.vehicle, axis=axis, condition=condition)
+        limit[axis] = min(limit.get(axis, m.n_modes), m.n_modes)
+    for axis, most in limit.items():
+        n = counts[axis]
+        if isinstance(n, int) and n > most:
+            problems.add(InputError(f"{source}: [model] {axis}_modes",
+                                    f"at most {most} (the {axis} model's mode count)", n))
+    problems.raise_if_any()
+    return True
+
+
 def check_time_step(model: ModelConfig, time: TimeConfig, source: str,
                     axes=(("lateral", "pad"), ("longitudinal", "pad"))) -> None:
-    """InputError when ``dt`` does not resolve the highest retained mode of ``axes``."""
+    """InputError when ``dt`` does not resolve the highest retained mode of ``axes``
+    (mode counts above a model's are :func:`check_mode_counts`' error, skipped here)."""
     from mcloads.models.library import load_vehicle
 
     problems = Problems()
@@ -911,8 +963,6 @@ def check_time_step(model: ModelConfig, time: TimeConfig, source: str,
         n = counts[axis]
         m = load_vehicle(model.vehicle, axis=axis, condition=condition)
         if n > m.n_modes:
-            problems.add(InputError(f"{source}: [model] {axis}_modes",
-                                    f"at most {m.n_modes} (the {axis} model's mode count)", n))
             continue
         f_max = float(m.frequencies_hz[n - 1])
         if f_max > 0 and time.dt > 1.0 / (MIN_STEPS_PER_PERIOD * f_max):

@@ -9,6 +9,12 @@ campaign and compared with the stored ones; the histories go to
 and its parts' columns ``<item>:...``), every recovered item when that list is empty;
 with units (``mcloads.units``) and the case's event times (``mcloads.events``) in the
 schema metadata. The rule is the same for every event.
+
+``mcloads rerun`` exits with status 3 (:data:`EXIT_NOT_REPRODUCED`) when the rebuilt
+extrema differ from the stored ones in any bit (or an item is present in one and not the
+other): the directory's results cannot be reproduced from its record (e.g. a data file
+changed since, or the directory mixes campaigns). A case without stored extrema (failed or
+not run yet) is rebuilt and exits 0.
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ from mcloads.models.errors import InputError
 
 from .config import config_from_dict, read_campaign_record
 from .store import CampaignStore, write_table
+
+EXIT_NOT_REPRODUCED = 3
 
 
 def load_campaign_config(out_dir: Path):
@@ -46,6 +54,12 @@ class RerunResult:
     max_abs_difference: float   # vs the stored extrema (0 when bitwise equal)
     stored: bool                # the campaign had extrema for this case
     no_history: tuple = ()      # [outputs] histories items without a time history
+    identity_note: str = ""     # the record's config hash is not today's (a file changed)
+
+    @property
+    def reproduced(self) -> bool:
+        """False when the campaign has extrema for the case and the rebuilt ones differ."""
+        return not self.stored or self.max_abs_difference == 0.0
 
     def lines(self) -> list[str]:
         items = f"{self.n_items} item" + ("" if self.n_items == 1 else "s")
@@ -54,10 +68,15 @@ class RerunResult:
             out.append(f"mcloads: case {self.case_id}: no time history for "
                        f"{', '.join(self.no_history)} of [outputs] histories (only their "
                        "extrema are computed: parts, combined resultants)")
+        if self.identity_note:
+            out.append(f"mcloads: case {self.case_id}: {self.identity_note}")
         if self.stored:
             verdict = ("identical to" if self.max_abs_difference == 0.0
                        else f"differ by up to {self.max_abs_difference:.3g} from")
             out.append(f"mcloads: case {self.case_id}: extrema {verdict} the campaign's")
+            if not self.reproduced:
+                out.append(f"mcloads: error: case {self.case_id} does not reproduce the "
+                           "campaign's stored extrema (exit status 3)")
         else:
             out.append(f"mcloads: case {self.case_id}: the campaign has no stored extrema "
                        "for this case (failed or not run yet)")
@@ -90,15 +109,38 @@ def rerun_case(out_dir: Path, case_id: int, context=None) -> RerunResult:
     path = history_path(out_dir, case_id)
     write_table(hist, path, {"mcloads.units": units, "mcloads.events": ev,
                              "mcloads.case_id": int(case_id)})
-    stored = CampaignStore(out_dir).read_extrema()
+    store = CampaignStore(out_dir)
+    stored = store.read_extrema()
     stored = stored[stored["case_id"] == int(case_id)]
     diff = float("nan")
     if len(stored):
-        a = stored.set_index("item")[["max", "min", "t_max", "t_min"]]
-        b = ext.set_index("item")[["max", "min", "t_max", "t_min"]].reindex(a.index)
-        diff = float(np.nanmax(np.abs(a.to_numpy() - b.to_numpy()))) if len(a) else 0.0
+        diff = extrema_difference(stored, ext)
     n_items = sum(1 for c in hist.columns if _is_item_column(c, item_units))
-    return RerunResult(int(case_id), path, n_items, diff, bool(len(stored)), no_history)
+    recorded = store.recorded_hash()
+    note = ""
+    if recorded and recorded != cfg.config_hash:
+        note = (f"the campaign's identity changed since it ran (config hash {recorded[:12]} "
+                f"recorded, {cfg.config_hash[:12]} now: a vehicle or data file it reads "
+                "changed); the case was rebuilt from today's files")
+    return RerunResult(int(case_id), path, n_items, diff, bool(len(stored)), no_history, note)
+
+
+def extrema_difference(stored: pd.DataFrame, rebuilt: pd.DataFrame) -> float:
+    """Largest |stored - rebuilt| over the extrema and their times of one case's items
+    (0.0 when bitwise equal). An item stored twice, missing from either side, or NaN on one
+    side only counts as an infinite difference."""
+    cols = ["max", "min", "t_max", "t_min"]
+    if stored["item"].duplicated().any() or set(stored["item"]) != set(rebuilt["item"]):
+        return float("inf")
+    a = stored.set_index("item")[cols].to_numpy(dtype=float)
+    b = rebuilt.set_index("item")[cols].reindex(stored["item"]).to_numpy(dtype=float)
+    if not a.size:
+        return 0.0
+    nan_a, nan_b = np.isnan(a), np.isnan(b)
+    if (nan_a != nan_b).any():
+        return float("inf")
+    both = ~nan_a
+    return float(np.max(np.abs(a[both] - b[both]))) if both.any() else 0.0
 
 
 def _is_item_column(col: str, item_units) -> bool:

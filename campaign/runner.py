@@ -5,8 +5,17 @@ The output directory defaults to ``./mcloads-campaigns/<campaign-name-slug>`` (s
 completed cases are those in complete extrema parts plus the failed cases recorded in
 complete batches; the remaining cases are re-batched with the current batch size and their
 parts numbered after the highest part present, so a resumed or extended campaign (more
-``cases`` with random sampling) may use another batch size. The run refuses to continue
-when the recorded config hash differs from the current one unless ``force=True``.
+``cases`` with random sampling) may use another batch size.
+
+Identity: a directory is either resumed (the recorded config hash is the current one: same
+results-determining config, same vehicle files, same contents of every user data file the
+inputs read, :attr:`CampaignConfig.config_hash`) or refused, with a message naming what
+changed (a data file by its full path and kind, or the config keys). ``force=True`` starts
+over in the directory: every result of the previous campaign (every entry of DIR whose name
+does not start with ``.``: parts, manifest, statistics, reports, histories, stop.json, the
+record) is moved aside into ``DIR/.superseded-<UTC timestamp>/`` before any case of the new
+campaign runs (:func:`supersede`; nothing is deleted); the directory then holds only the new
+campaign, never a mix of two.
 
 Early stop (``[statistics] stop``, :class:`~mcloads.campaign.config.StopConfig`): at the
 case-id prefixes N = min_cases, min_cases + every, ..., as soon as every case with id < N is
@@ -22,6 +31,7 @@ is part of the config hash) or none, the record is dropped and the rule re-evalu
 
 from __future__ import annotations
 
+import os
 import platform
 import re
 import sys
@@ -36,7 +46,7 @@ import pandas as pd
 from mcloads.models.errors import InputError
 
 from . import __version__
-from .config import CampaignConfig
+from .config import CampaignConfig, read_campaign_record, results_hash_input, vehicle_digest
 from .dispatch import BatchOutput, Dispatcher, Progress, batch_cases, blas_threads
 from .store import CampaignStore, StoreError
 from .tomlwrite import dumps
@@ -74,6 +84,8 @@ def campaign_record(cfg: CampaignConfig, smoke: bool) -> str:
     """Text of DIR/campaign.toml: the resolved config plus the [mcloads] record."""
     raw = dict(cfg.raw)
     raw.pop("mcloads", None)
+    files = cfg.data_files
+    vehicle = vehicle_digest(cfg.model.vehicle)
     raw["mcloads"] = {
         "config_hash": cfg.config_hash,
         "seed": cfg.seed,
@@ -87,6 +99,10 @@ def campaign_record(cfg: CampaignConfig, smoke: bool) -> str:
                      else str(Path.cwd())),
         "versions": software_versions(),
     }
+    if vehicle is not None:
+        raw["mcloads"]["vehicle_sha256"] = vehicle
+    if files:  # the user data files read, by their name in the config (part of the hash)
+        raw["mcloads"]["data_files"] = files
     return dumps(raw)
 
 
@@ -105,6 +121,7 @@ class RunSummary:
     failures: list = field(default_factory=list)  # (case_id, error) of every failed case
     stopped_at: int | None = None  # early stop: the campaign is the case-id prefix [0, N)
     stop_line: str = ""
+    superseded: Path | None = None  # --force: where the previous campaign was moved
 
     def lines(self) -> list[str]:
         rate = (self.done / self.seconds) if self.seconds > 0 else 0.0
@@ -113,6 +130,9 @@ class RunSummary:
                f"{self.failed} failed ({rate:.1f} cases/s)"]
         if self.stop_line:
             out.append(self.stop_line)
+        if self.superseded is not None:
+            out.append(f"mcloads: --force: the previous campaign of this directory was moved "
+                       f"to {self.superseded}")
         if self.resumed_cases or self.skipped_batches:
             out.append(f"mcloads: resumed: {self.resumed_cases} cases of "
                        f"{self.skipped_batches} completed batches were kept, "
@@ -153,7 +173,8 @@ def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: i
         Keep completed batches of an existing directory (default). With False an existing
         campaign directory is an error.
     force : bool
-        Resume even when the recorded config hash differs.
+        Start over in an existing directory: the previous campaign's results are moved
+        aside (:func:`supersede`) before any case runs, whatever its config hash.
     build_context : callable, optional
         ``build_context(cfg) -> BatchContext``; default :func:`mcloads.campaign.pipeline.build_context`.
     after_write : callable, optional
@@ -174,23 +195,21 @@ def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: i
                              detail="a campaign is already there")
         recorded = store.recorded_hash()
         if recorded != cfg.config_hash and not force:
-            raise StoreError(str(store.config_path), f"config hash {cfg.config_hash[:12]} "
-                             "(the campaign being run)", (recorded or "")[:12],
-                             detail="the directory holds a different campaign; use another "
-                                    "--out, or --force to resume anyway")
+            raise identity_error(cfg, store, recorded)
     dispatcher = Dispatcher(workers=workers, scheduler=scheduler, retries=cfg.run.retries,
                             worker_timeout_s=worker_timeout_s,
                             connect_timeout_s=connect_timeout_s)
     dispatcher.connect()  # an external cluster answers, with a worker, before any work
     try:
-        return _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
-                    progress_stream, after_write)
+        with store.lock():  # one run per directory: a second one is refused (LockedError)
+            return _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
+                        progress_stream, after_write, force)
     finally:
         dispatcher.close()
 
 
 def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
-         progress_stream, after_write) -> RunSummary:
+         progress_stream, after_write, force=False) -> RunSummary:
     store.prepare()  # writable? (before any model is built or case runs)
     if build_context is None:
         from .pipeline import build_context
@@ -200,6 +219,11 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
     # (with another OPENBLAS_NUM_THREADS) then builds bitwise the same models.
     context = build_campaign_context(cfg, build_context)
 
+    superseded = None
+    if resuming and force:  # start over: the previous campaign moved aside, nothing mixed
+        with _store_errors(out_dir):
+            superseded = supersede(out_dir)
+        resuming = False
     rule = cfg.statistics.stop
     with _store_errors(out_dir):
         if resuming:
@@ -259,6 +283,7 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
     return RunSummary(out_dir=out_dir, cases=n_cases, done=done, failed=len(failures),
                       stopped_at=stopped_at, stop_line=stop_line,
                       skipped_batches=complete_batches, seconds=time.monotonic() - t0,
+                      superseded=superseded,
                       smoke=smoke, timings=timings, resumed_cases=len(done_cases),
                       run_cases=len(remaining),
                       failures=[(int(c), str(e)) for c, e in
@@ -350,6 +375,91 @@ class _EarlyStop:
                 "max_change": [num(d.max_change) for d in self.monitor.decisions],
                 "values": self.monitor.value_names(),
                 "history": [[num(v) for v in d.values] for d in self.monitor.decisions]}
+
+
+SUPERSEDED_PREFIX = ".superseded-"
+
+
+def supersede(out_dir: Path) -> Path:
+    """Move the previous campaign of ``out_dir`` aside (``--force``): every entry whose name
+    does not start with ``.`` goes into a new ``out_dir/.superseded-<UTC timestamp>/``
+    (renames inside one file system: nothing is copied or deleted). The campaign record
+    ``campaign.toml`` moves last, so an interrupted move leaves the old record with part of
+    its own results (refused or resumed as that campaign), never another campaign's record
+    over old results. Returns the folder."""
+    out_dir = Path(out_dir)
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    dest = out_dir / f"{SUPERSEDED_PREFIX}{stamp}"
+    n = 1
+    while dest.exists():
+        dest = out_dir / f"{SUPERSEDED_PREFIX}{stamp}-{n}"
+        n += 1
+    dest.mkdir()
+    entries = [e for e in sorted(out_dir.iterdir(), key=lambda e: (e.name == "campaign.toml",
+                                                                    e.name))
+               if not e.name.startswith(".")]
+    for entry in entries:
+        os.replace(entry, dest / entry.name)
+    return dest
+
+
+def identity_error(cfg: CampaignConfig, store: CampaignStore, recorded: str | None) -> StoreError:
+    """The refusal to resume a directory that holds another campaign, naming what changed:
+    each user data file whose contents changed (kind, full path, digests), the vehicle
+    files, or the config keys that differ."""
+    try:
+        record = read_campaign_record(store.root, require_record=False)
+    except InputError:
+        record = {}
+    meta = record.get("mcloads") if isinstance(record.get("mcloads"), dict) else {}
+    changes = []
+    before = meta.get("data_files") if isinstance(meta.get("data_files"), dict) else {}
+    now = cfg.data_files
+    for name in sorted(set(before) | set(now)):
+        b, a = before.get(name), now.get(name)
+        b = b if isinstance(b, dict) else {}
+        if not b and a:
+            if before:  # an old record (no data files recorded) cannot tell
+                changes.append(f"{a['kind']} {a['path']} is read now but was not when the "
+                               "campaign started")
+        elif b and not a:
+            changes.append(f"{b.get('kind', 'data file')} {b.get('path', name)} was read when "
+                           "the campaign started but is not now")
+        elif b.get("sha256") != a["sha256"]:
+            changes.append(f"{a['kind']} {a['path']} changed since the campaign started "
+                           f"(sha256 {str(b.get('sha256'))[:16]} then, {a['sha256'][:16]} now)")
+    vehicle = vehicle_digest(cfg.model.vehicle)
+    if vehicle is not None and meta.get("vehicle_sha256") not in (None, vehicle):
+        changes.append(f"the files of vehicle {cfg.model.vehicle} changed since the campaign "
+                       f"started (sha256 {str(meta['vehicle_sha256'])[:16]} then, "
+                       f"{vehicle[:16]} now)")
+    old_raw = {k: v for k, v in record.items() if k != "mcloads"}
+    keys = _differing_keys(results_hash_input(old_raw, cfg.sampling),
+                           results_hash_input(cfg.raw, cfg.sampling))
+    if keys:
+        shown = ", ".join(keys[:5]) + (f" and {len(keys) - 5} more" if len(keys) > 5 else "")
+        changes.append(f"config keys differ: {shown}")
+    if not changes and now and "data_files" not in meta:
+        changes.append("its record was written by an mcloads whose config hash did not "
+                       f"cover the contents of data files ({len(now)} read now, e.g. "
+                       f"{next(iter(now.values()))['path']}), so they cannot be compared")
+    why = "; ".join(changes) if changes else "another config, seed, vehicle or data files"
+    return StoreError(str(store.config_path), f"config hash {cfg.config_hash[:12]} "
+                      "(the campaign being run)", (recorded or "")[:12],
+                      detail=f"the directory holds a different campaign: {why}; run in a new "
+                             "directory (--out), or --force to start over in this one (the "
+                             "previous results are moved aside)")
+
+
+def _differing_keys(a, b, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two parsed configs (tables compared
+    key by key)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b), key=str):
+            out += _differing_keys(a.get(k), b.get(k), f"{prefix}.{k}" if prefix else str(k))
+        return out
+    return [] if a == b else [prefix or "(top level)"]
 
 
 def build_campaign_context(cfg: CampaignConfig, build_context=None):

@@ -47,7 +47,76 @@ def campaign_status(out_dir: Path) -> list[str]:
     if len(lift):
         lines.append(f"liftoff time [s]: mean {lift.mean():.3f}, min {lift.min():.3f}, "
                      f"max {lift.max():.3f}")
-    for extra in ("statistics.parquet", "report.html", "report.pdf"):
-        if (Path(out_dir) / extra).exists():
-            lines.append(f"{extra}: present")
+    lines += output_lines(out_dir, store, meta.get("config_hash"), done)
     return lines
+
+
+def output_lines(out_dir: Path, store: CampaignStore, config_hash, done: int) -> list[str]:
+    """``statistics.parquet`` / ``report.html`` / ``report.pdf``: "current" when made from
+    the batches the directory holds now under its recorded config hash, else "stale"
+    (fewer or other cases, another identity), with what they were made from."""
+    out_dir = Path(out_dir)
+    batches = sorted(store.completed_batches())
+    now = f"the directory holds {done} cases, config hash {str(config_hash)[:12]}"
+    out = []
+    st_path = out_dir / "statistics.parquet"
+    if st_path.exists():
+        why = _stale_statistics(_statistics_meta(st_path), config_hash, batches)
+        out.append(f"statistics.parquet: {why} (run `mcloads stats {out_dir}`; {now})"
+                   if why else "statistics.parquet: current")
+    record = _report_record(out_dir)
+    for name in ("report.html", "report.pdf"):
+        if not (out_dir / name).exists():
+            continue
+        entry = record.get(name)
+        if not isinstance(entry, dict):
+            out.append(f"{name}: present, coverage not recorded (no report.json entry: made "
+                       f"by an older mcloads); run `mcloads report {out_dir}` to be sure")
+            continue
+        why = ""
+        if entry.get("config_hash") != config_hash:
+            why = f"stale: made for config hash {str(entry.get('config_hash'))[:12]}"
+        elif entry.get("completed_batches") != batches:
+            why = (f"stale: made from {len(entry.get('completed_batches') or [])} of the "
+                   f"{len(batches)} batches held now")
+        else:
+            st = entry.get("statistics")
+            why = ("stale: made without statistics" if not isinstance(st, dict) else
+                   _stale_statistics(st, config_hash, batches))
+        out.append(f"{name}: {why} (run `mcloads report {out_dir}`; {now})" if why
+                   else f"{name}: current")
+    return out
+
+
+def _statistics_meta(path: Path) -> dict:
+    from .store import read_metadata
+
+    try:
+        return read_metadata(path)
+    except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+        return {"unreadable": str(exc)}
+
+
+def _stale_statistics(meta: dict, config_hash, batches: list) -> str:
+    """Why statistics made from ``meta`` are stale ("" when current)."""
+    if "unreadable" in meta:
+        return f"stale: unreadable ({meta['unreadable']})"
+    n = meta.get("n_cases")
+    if meta.get("config_hash") != config_hash:
+        return (f"stale: made from {n} cases of config hash "
+                f"{str(meta.get('config_hash'))[:12]}")
+    if meta.get("completed_batches") != batches:
+        return (f"stale: made from {n} cases ({len(meta.get('completed_batches') or [])} of "
+                f"the {len(batches)} batches held now)")
+    return ""
+
+
+def _report_record(out_dir: Path) -> dict:
+    """``DIR/report.json`` (written by the report builder), {} when absent or unreadable."""
+    import json
+
+    try:
+        rec = json.loads((Path(out_dir) / "report.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    return rec if isinstance(rec, dict) else {}

@@ -23,7 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mcloads.inputs.distributions import Problems, check_keys, is_number, parse_distribution
+from mcloads.inputs.distributions import (KEY_UNIT_ALIASES, REQUIRED, Problems, check_keys,
+                                          is_number, name_value, parse_distribution,
+                                          suffixed_value)
 from mcloads.inputs.sampling import SamplingPlan, check_plan, parse_sampling_plan
 from mcloads.inputs.winds import WindsSpec, parse_winds_section, read_text_file
 from mcloads.models.errors import InputError
@@ -111,6 +113,7 @@ class FlightSpec:
     winds: WindsSpec
     dispersions: dict
     plan: SamplingPlan
+    data_files: tuple = ()  # (config name, full path, kind): user soundings, trajectory, aero
 
     @property
     def parameters(self) -> dict:
@@ -143,11 +146,24 @@ def _rows(path: Path):
     return out
 
 
+def _finite_cell(text: str, where: str, p) -> float:
+    """The number in a table cell; NaN (and one problem at ``where``) when it is not a
+    finite number."""
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not math.isfinite(x):
+        p.add(where, "a finite number", text)
+    return x
+
+
 def read_trajectory(path, system: UnitSystem) -> Trajectory:
     """Read a nominal trajectory CSV (columns :data:`TRAJECTORY_COLUMNS`) into ``system``.
 
-    Raises InputError naming the file and the column or line: missing or unknown columns,
-    non-numbers, time not strictly increasing, non-positive V, Q, T, weight or inertia.
+    Raises InputError naming the file and the column or line: missing, unknown or repeated
+    columns, a header without data lines, non-numbers and NaN/inf, time not strictly
+    increasing, non-positive V, Q, T, weight or inertia, a negative Mach number.
     """
     path = Path(path)
     rows = _rows(path)
@@ -161,20 +177,20 @@ def read_trajectory(path, system: UnitSystem) -> Trajectory:
     for c in header:
         if c not in TRAJECTORY_COLUMNS:
             p.add(f"{path} line {hline}: column {c!r}", "a known column", c, detail="unknown column")
+    for c in sorted({c for c in header if header.count(c) > 1}):
+        p.add(f"{path} line {hline}: column {c!r}", "each column once", header,
+              detail="repeated column")
     p.raise_if_any()
+    if not data:
+        raise InputError(f"{path} line {hline}", "a header line and at least 2 data lines",
+                         None, detail="no data lines")
     vals = {c: [] for c in header}
     for line, cells in data:
         if len(cells) != len(header):
             p.add(f"{path} line {line}", f"{len(header)} values", len(cells))
             continue
         for c, cell in zip(header, cells):
-            try:
-                x = float(cell)
-            except ValueError:
-                x = math.nan
-            if not math.isfinite(x):
-                p.add(f"{path} line {line}: column {c!r}", "a finite number", cell)
-            vals[c].append(x)
+            vals[c].append(_finite_cell(cell, f"{path} line {line}: column {c!r}", p))
     p.raise_if_any()
     if len(data) < 2:
         raise InputError(str(path), "at least 2 data lines", len(data))
@@ -182,14 +198,19 @@ def read_trajectory(path, system: UnitSystem) -> Trajectory:
     bad = np.nonzero(np.diff(arr["time_s"]) <= 0)[0]
     if bad.size:
         line = data[bad[0] + 1][0]
+        t_prev, t_here = arr["time_s"][bad[0]], arr["time_s"][bad[0] + 1]
         raise InputError(f"{path} line {line}: column 'time_s'", "strictly increasing times",
-                         float(arr["time_s"][bad[0] + 1]),
-                         detail=f"previous {arr['time_s'][bad[0]]}")
+                         float(t_here), detail=f"{'repeated' if t_here == t_prev else 'unsorted'}"
+                         f" time; previous {t_prev}")
     for c in ("velocity_ft_s", "q_psf", "thrust_lbf", "weight_lbf", "pitch_inertia_slug_ft2"):
         bad = np.nonzero(arr[c] <= 0)[0]
         if bad.size:
             p.add(f"{path} line {data[bad[0]][0]}: column {c!r}", "a number > 0",
                   float(arr[c][bad[0]]))
+    bad = np.nonzero(arr["mach"] < 0)[0]
+    if bad.size:
+        p.add(f"{path} line {data[bad[0]][0]}: column 'mach'", "a Mach number >= 0",
+              float(arr["mach"][bad[0]]))
     p.raise_if_any()
     return _trajectory_in(arr, system)
 
@@ -214,26 +235,62 @@ def read_aero_coefficients(path, system: UnitSystem, *, checksum: bool = False):
 
     ``checksum``: the sum must equal the printed Table 5.2 total within
     :data:`TABLE_5_2_OCR_DISCREPANCY` (plus 1e-9 for the 7-decimal print).
+
+    Raises InputError naming the file, line and column: missing or repeated columns, a
+    header without data lines, missing values, NaN/inf or non-numbers, a node number that
+    is not an integer or repeated, stations not strictly increasing (nose first), a total
+    C_N/alpha <= 0. Other columns (notes) are ignored.
     """
     path = Path(path)
     rows = _rows(path)
     (hline, header), data = rows[0], rows[1:]
+    header = [h.strip() for h in header]
     need = ("node_no", "station_in", "cn_alpha_lumped_per_deg")
-    idx = {}
+    p = Problems()
     for c in need:
         if c not in header:
-            raise InputError(f"{path} line {hline}: column {c!r}", f"the columns {list(need)}",
-                             header, detail="missing column")
-        idx[c] = header.index(c)
-    nodes, st, cn = [], [], []
+            p.add(f"{path} line {hline}: column {c!r}", f"the columns {list(need)}", header,
+                  detail="missing column")
+        elif header.count(c) > 1:
+            p.add(f"{path} line {hline}: column {c!r}", "each column once", header,
+                  detail="repeated column")
+    p.raise_if_any()
+    if not data:
+        raise InputError(f"{path} line {hline}", "a header line and at least 1 data line "
+                         "(one per aerodynamic node)", None, detail="no data lines")
+    idx = {c: header.index(c) for c in need}
+    nodes, st, cn, lines = [], [], [], []
     for line, cells in data:
-        try:
-            nodes.append(str(int(float(cells[idx["node_no"]]))))
-            st.append(float(cells[idx["station_in"]]))
-            cn.append(float(cells[idx["cn_alpha_lumped_per_deg"]]))
-        except (ValueError, IndexError):
-            raise InputError(f"{path} line {line}", "a node number, station and C_N/alpha",
-                             cells) from None
+        if len(cells) <= max(idx.values()):
+            p.add(f"{path} line {line}", f"values for the columns {list(need)}", cells,
+                  detail="missing values")
+            continue
+        vals = {}
+        for c in need:
+            text = cells[idx[c]].strip()
+            x = _finite_cell(text, f"{path} line {line}: column {c!r}", p)
+            if math.isfinite(x) and c == "node_no" and x != int(x):
+                p.add(f"{path} line {line}: column {c!r}", "a node number (an integer)", text)
+            vals[c] = x
+        if any(not math.isfinite(v) for v in vals.values()):
+            continue
+        node = str(int(vals["node_no"])) if vals["node_no"] == int(vals["node_no"]) else None
+        if node is not None and node in nodes:
+            p.add(f"{path} line {line}: column 'node_no'", "each node once", node,
+                  detail=f"repeated node (also on line {lines[nodes.index(node)]})")
+        if st and vals["station_in"] <= st[-1]:
+            what = "repeated" if vals["station_in"] == st[-1] else "unsorted"
+            p.add(f"{path} line {line}: column 'station_in'", f"a station greater than "
+                  f"{st[-1]!r} on line {lines[-1]} (nose first, strictly increasing)",
+                  vals["station_in"], detail=f"{what} station")
+        nodes.append(node)
+        st.append(vals["station_in"])
+        cn.append(vals["cn_alpha_lumped_per_deg"])
+        lines.append(line)
+    p.raise_if_any()
+    if not sum(cn) > 0:
+        raise InputError(f"{path}: column 'cn_alpha_lumped_per_deg'", "a total C_N/alpha > 0 "
+                         "(the centre of pressure divides by it)", float(sum(cn)))
     cn = np.asarray(cn)
     if checksum and abs(cn.sum() - TABLE_5_2_TOTAL_PER_DEG) > TABLE_5_2_OCR_DISCREPANCY + 1e-9:
         raise InputError(str(path), f"a C_N/alpha sum within {TABLE_5_2_OCR_DISCREPANCY} of the "
@@ -251,25 +308,14 @@ def default_aero_path() -> Path:
 
 
 # ---- parsing ----------------------------------------------------------------------------
-def _quantity(table, key, dimension, system, w, p, default=None, minimum=None):
-    """``key_<unit>`` number (e.g. ``t_start_s``, ``azimuth_deg``) or default (system units)."""
-    from mcloads.models.units import UNITS
-
-    found = [k for k in table if k.startswith(key + "_") and _unit(k[len(key) + 1:]) in UNITS]
-    if not found:
-        if default is None:
-            p.add(f"{w} {key}_<unit>", f"a number with the unit in the key (a {dimension})",
-                  None, detail="missing key")
-        return default
-    k = found[0]
-    unit, v = _unit(k[len(key) + 1:]), table[k]
-    if UNITS[unit][0] != dimension or not is_number(v):
-        p.add(f"{w} {k}", f"a finite number, with a unit of a {dimension}", v)
-        return default
-    x = float(v) * to_system(unit, system, dimension)
-    if minimum is not None and x < minimum:
-        p.add(f"{w} {k}", f"a number >= {minimum}", v)
-    return x
+def _quantity(table, key, dimension, system, w, p, default=None, minimum=None,
+              exclusive=False, what="a number"):
+    """``key_<unit>`` number (e.g. ``t_start_s``, ``azimuth_deg``) or default (system units),
+    read by the one reader of unit-suffixed keys
+    (:func:`~mcloads.inputs.distributions.suffixed_value`: two spellings are an error)."""
+    return suffixed_value(table, key, dimension, system, w, p,
+                          default=REQUIRED if default is None else default,
+                          minimum=minimum, exclusive=exclusive, what=what)
 
 
 def _keys_with_units(table, bases):
@@ -279,8 +325,6 @@ def _keys_with_units(table, bases):
             if k.startswith(b + "_") and _unit(k[len(b) + 1:]) in UNITS}
 
 
-KEY_UNIT_ALIASES = {"ft_s": "ft/s", "m_s": "m/s", "in_s": "in/s"}
-"""Unit spellings allowed in key names where the unit has a slash (``amplitude_ft_s``)."""
 
 
 def _unit(suffix: str) -> str:
@@ -288,9 +332,8 @@ def _unit(suffix: str) -> str:
 
 
 def _autopilot(table, w, p) -> Autopilot | None:
-    kind = table.get("autopilot", "standard")
-    if kind not in AUTOPILOTS:
-        p.add(f"{w} autopilot", f"one of {list(AUTOPILOTS)}", kind)
+    kind = name_value(table, "autopilot", AUTOPILOTS, w, p, default="standard")
+    if kind is None:
         return None
     gains = table.get("gains", {})
     if not isinstance(gains, dict):
@@ -326,14 +369,17 @@ def _gust(table, w, system, p) -> Gust | None:
         return None
     allowed = {"planes"} | _keys_with_units(table, ("amplitude", "wavelength", "onset"))
     check_keys(table, allowed, w, p)
-    amp = _quantity(table, "amplitude", "velocity", system, w, p, minimum=0.0)
-    lam = _quantity(table, "wavelength", "length", system, w, p, minimum=0.0)
+    # a zero amplitude or wavelength would silently remove the gust: both must be > 0
+    amp = _quantity(table, "amplitude", "velocity", system, w, p, minimum=0.0, exclusive=True,
+                    what="a gust amplitude")
+    lam = _quantity(table, "wavelength", "length", system, w, p, minimum=0.0, exclusive=True,
+                    what="a wavelength")
     onset = _quantity(table, "onset", "time", system, w, p, minimum=0.0)
     planes = table.get("planes", ["pitch", "yaw"])
     if not (isinstance(planes, list) and planes and set(planes) <= {"pitch", "yaw"}):
         p.add(f"{w} planes", "a list of 'pitch' and/or 'yaw'", planes)
         return None
-    if None in (amp, lam, onset) or not lam:
+    if None in (amp, lam, onset):
         return None
     return Gust(amp, lam, onset, tuple(planes))
 
@@ -346,12 +392,8 @@ def _aeroelastic(table, w, p) -> Aeroelastic:
         p.add(w, "a [flight.aeroelastic] table", table)
         return d
     check_keys(table, {"equations", "stiffness", "damping", "coupling", "stel_stiffness"}, w, p)
-    eq = table.get("equations", d.equations)
-    if eq not in ("eq1", "eq14"):
-        p.add(f"{w} equations", "one of ['eq1', 'eq14']", eq)
-    coupling = table.get("coupling", d.coupling)
-    if coupling not in COUPLINGS:
-        p.add(f"{w} coupling", f"one of {list(COUPLINGS)}", coupling)
+    eq = name_value(table, "equations", ("eq1", "eq14"), w, p, default=d.equations)
+    coupling = name_value(table, "coupling", COUPLINGS, w, p, default=d.coupling)
     flags = {}
     for k in ("stiffness", "damping", "stel_stiffness"):
         v = table.get(k, getattr(d, k))
@@ -484,16 +526,21 @@ def parse_flight_spec(table: dict, where: str, system: UnitSystem, *, model_node
     gust = _gust(ft.get("gust"), f"{where}: [flight.gust]", system, p)
     ae = _aeroelastic(ft.get("aeroelastic"), f"{where}: [flight.aeroelastic]", p)
     has_table = vehicle is not None and vehicle.flight_damping("flight", 1, [False]) is not None
-    damping = ft.get("modal_damping", "vehicle" if has_table else "model")
-    if damping not in ("vehicle", "model"):
-        p.add(f"{w} modal_damping", "one of ['vehicle', 'model']", damping)
-    elif damping == "vehicle" and vehicle is not None and not has_table:
+    damping = name_value(ft, "modal_damping", ("vehicle", "model"), w, p,
+                         default="vehicle" if has_table else "model")
+    if damping == "vehicle" and vehicle is not None and not has_table:
         p.add(f"{w} modal_damping", "'model' (the vehicle gives no damping table for its "
               "flight condition: [conditions.flight] damping, docs/vehicle.md)", damping)
     disp = _dispersions(ft.get("dispersions", {}), f"{where}: [flight.dispersions]", system, p)
     p.raise_if_any()
+    files = tuple(winds.data_files) if winds is not None else ()
+    for key, default, src, kind in (
+            ("trajectory", DEFAULT_TRAJECTORY, tsrc, "trajectory"),
+            ("aero_coefficients", DEFAULT_AERO, asrc, "aerodynamic table")):
+        if ft.get(key, default) != default and src:
+            files += ((str(ft[key]), str(Path(src).resolve()), kind),)
     spec = FlightSpec(system, where, dt, dur, t0, pre, azimuth, traj, tsrc, aero, asrc, control,
-                      autopilot, gust, ae, damping, winds, disp, plan)
+                      autopilot, gust, ae, damping, winds, disp, plan, data_files=files)
     check_plan(spec.parameters, plan, f"{where}: [inputs]")
     return spec
 
@@ -501,9 +548,10 @@ def parse_flight_spec(table: dict, where: str, system: UnitSystem, *, model_node
 def _data_file(name, key, default_name, default_path, w, base_dir, p):
     """Path of a shipped (``default_name``) or user CSV named by ``key``; None on error."""
     if not isinstance(name, str):
-        p.add(f"{w} {key}", "'default' or a CSV path", name)
+        p.add(f"{w} {key}", "a name: 'default' or a CSV path", name)
         return None
-    path = default_path() if name == default_name else Path(base_dir) / name
+    # the full path, as the messages name it (docs: data files are named in full)
+    path = default_path() if name == default_name else (Path(base_dir) / name).resolve()
     if name != default_name and not path.is_file():
         p.add(f"{w} {key}", "'default' or an existing CSV file", str(path))
         return None
@@ -521,19 +569,10 @@ def _parse_trajectory(ft, w, system, base_dir, p):
 
 def _parse_aero(ft, w, system, base_dir, model_nodes, p):
     name = ft.get("aero_coefficients", DEFAULT_AERO)
-    area_keys = sorted(k for k in ft if k.startswith("reference_area_")
-                       and k[len("reference_area_"):] in AREA_UNITS)
-    if not area_keys:
-        p.add(f"{w} reference_area_<unit>", "the reference area with its unit in the key, "
-              f"e.g. reference_area_ft2 = 78.5 (units {list(AREA_UNITS)})", None,
-              detail="missing key")
+    area = suffixed_value(ft, "reference_area", "length", system, w, p, units=AREA_UNITS,
+                          power=2, minimum=0.0, exclusive=True, what="an area")
+    if area is None:
         return None, ""
-    key = area_keys[0]
-    if not is_number(ft[key]) or ft[key] <= 0:
-        p.add(f"{w} {key}", "an area > 0", ft[key])
-        return None, ""
-    area = float(ft[key]) * to_system(AREA_UNITS[key[len("reference_area_"):]], system,
-                                      "length") ** 2
     path = _data_file(name, "aero_coefficients", DEFAULT_AERO, default_aero_path, w,
                       base_dir, p)
     if path is None:

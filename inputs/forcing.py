@@ -37,8 +37,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mcloads.inputs.distributions import (LABEL, Constant, Problems, check_keys, is_number,
-                                          parse_distribution, subkey)
+from mcloads.inputs.distributions import (LABEL, REQUIRED, Constant, Problems, check_keys,
+                                          is_number, name_value, parse_distribution, subkey,
+                                          suffixed_value)
 from mcloads.inputs.misalignment import (MisalignmentSpec, axial_force_moments,
                                          engine_position, misalignment_direction,
                                          parse_misalignment)
@@ -47,7 +48,7 @@ from mcloads.inputs.sampling import SamplingPlan, check_plan, draw_cases, parse_
 from mcloads.inputs.thrust import (ThrustLibrary, default_library, full_thrust_time,
                                    load_library, parametric_buildup)
 from mcloads.models.errors import InputError, InputErrors
-from mcloads.models.units import UNITS, UnitSystem, to_system
+from mcloads.models.units import UnitSystem, to_system
 
 
 # Data types ----------------------------------------------------------------------------
@@ -252,6 +253,7 @@ class LiftoffSpec:
     plan: SamplingPlan
     vehicle_weight: float | None = None
     where: str = ""
+    data_files: tuple = ()  # (config name, full path, kind) of the user curve files read
 
     @property
     def parameters(self) -> dict:
@@ -393,27 +395,11 @@ def make_case(spec: LiftoffSpec, case_id: int) -> CaseForcing:
 
 
 # Parsing -------------------------------------------------------------------------------
-def _suffixed(table, base, dimension, system, where, problems, used, default=None):
-    """Read ``base_<unit>`` (e.g. ``arm_in``) as a number converted to ``system``."""
-    found = [k for k in table if k.startswith(base + "_") and k[len(base) + 1:] in UNITS]
-    if not found:
-        if default is None:
-            problems.add(f"{where} {base}_<unit>",
-                         f"a number with the unit in the key, e.g. {base}_{system.label(dimension)}",
-                         None, detail="missing key")
-        return default
-    if len(found) > 1:
-        problems.add(f"{where} {base}_<unit>", "one key with one unit", found)
-    key = found[0]
-    used.update(found)
-    unit, value = key[len(base) + 1:], table[key]
-    if UNITS[unit][0] != dimension:
-        problems.add(f"{where} {key}", f"a unit of a {dimension} in the key name", unit)
-        return default
-    if not is_number(value):
-        problems.add(f"{where} {key}", "a finite number", value)
-        return default
-    return float(value) * to_system(unit, system, dimension)
+def _suffixed(table, base, dimension, system, where, problems, used, default=None, **kw):
+    """Read ``base_<unit>`` (e.g. ``arm_in``) as a number converted to ``system`` (the one
+    reader of unit-suffixed keys, :func:`~mcloads.inputs.distributions.suffixed_value`)."""
+    return suffixed_value(table, base, dimension, system, where, problems, used=used,
+                          default=REQUIRED if default is None else default, **kw)
 
 
 def _unknown(table, used, where, problems):
@@ -488,21 +474,16 @@ def _parse_buildup(table, where, system, problems, base_dir, libraries):
     if not isinstance(table, dict):
         problems.add(where, "a table with model = 'parametric' | 'curve'", table)
         return None
-    model = table.get("model")
+    model = name_value(table, "model", ["curve", "parametric"], where, problems)
     if model is None:
-        problems.add(f"{where} model", "one of ['curve', 'parametric']", None,
-                     detail="missing key")
         return None
     if model == "parametric":
         check_keys(table, {"model", *_BUILDUP}, where, problems)
         return ParametricBuildup(_parse_params(table, _BUILDUP, where, system, problems))
-    if model != "curve":
-        problems.add(f"{where} model", "one of ['curve', 'parametric']", model)
-        return None
     check_keys(table, {"model", "library", *_CURVE}, where, problems)
-    lib_name = table.get("library", "default")
-    if not isinstance(lib_name, str):
-        problems.add(f"{where} library", "'default' or a folder of curve CSVs", lib_name)
+    lib_name = name_value(table, "library", None, where, problems, default="default",
+                          expected="a name: 'default' or a folder of curve CSVs")
+    if lib_name is None:
         return None
     if lib_name not in libraries:
         try:
@@ -525,6 +506,18 @@ def _parse_buildup(table, where, system, problems, base_dir, libraries):
                      f"{list(lib.names)}", missing)
         return None
     return CurveBuildup(params, lib)
+
+
+def _library_files(libraries: dict) -> tuple:
+    """``(config name, full path, kind)`` of every CSV read from the user curve libraries (the
+    shipped ``"default"`` library belongs to the installed version: not listed)."""
+    out = []
+    for lib_name, lib in sorted(libraries.items()):
+        if lib_name == "default" or lib is None:
+            continue
+        out += [(f"{lib_name.rstrip('/')}/{Path(f).name}", str(Path(f).resolve()),
+                 "thrust curve") for f in lib.files]
+    return tuple(out)
 
 
 def _prefixed(err: InputError, where: str) -> InputError:
@@ -599,11 +592,10 @@ def _parse_engine(name, table, where, system, problems, model_nodes, base_dir, l
     if "moment_node" in table:
         _check_node(moment, f"{w} moment_node", model_nodes, problems)
     arm = _suffixed(table, "arm", "length", system, w, problems, used,
-                    default=float(role.arm) if role is not None else 0.0)
+                    default=float(role.arm) if role is not None else 0.0, minimum=0.0,
+                    what="a length")
     az = _suffixed(table, "azimuth", "angle", system, w, problems, used, default=0.0)
     stagger = _suffixed(table, "stagger", "time", system, w, problems, used, default=0.0)
-    if arm < 0:
-        problems.add(f"{w} arm", "a length >= 0", arm)
     _unknown(table, used, w, problems)
     delay = problems.capture(parse_distribution, table.get("start_delay", 0.0),
                              f"{where}: [engines.{name}.start_delay]", system, "time")
@@ -656,7 +648,8 @@ def _parse_release(table, where, system, problems, model_nodes, vehicle=None):
             problems.add(uw, "a table {arm_<unit>, azimuth_deg, delay}", ut)
         else:
             uused = {"delay"}
-            arm = _suffixed(ut, "arm", "length", system, uw, problems, uused)
+            arm = _suffixed(ut, "arm", "length", system, uw, problems, uused, minimum=0.0,
+                            exclusive=True, what="a length")
             az = _suffixed(ut, "azimuth", "angle", system, uw, problems, uused, default=0.0)
             _unknown(ut, uused, uw, problems)
             if "delay" not in ut:
@@ -685,7 +678,8 @@ def _method_keys(name) -> frozenset:
     """``[release]`` keys specific to a method: its parameters, and ``unsymmetric`` for the
     held-down methods."""
     keys = release_keys(name)
-    return keys | {"unsymmetric"} if name in RELEASE_METHODS and name != "free" else keys
+    return (keys | {"unsymmetric"} if isinstance(name, str) and name in RELEASE_METHODS
+            and name != "free" else keys)
 
 
 def _release_keys(table, w, problems):
@@ -695,8 +689,8 @@ def _release_keys(table, w, problems):
     name = table.get("method")
     every = set(_RELEASE_COMMON).union(*(_method_keys(m) for m in RELEASE_METHODS))
     _unknown(table, every, w, problems)
-    if name not in RELEASE_METHODS:
-        return
+    if not isinstance(name, str) or name not in RELEASE_METHODS:
+        return  # reported by parse_release_method (name_value)
     own = set(_RELEASE_COMMON) | _method_keys(name)
     foreign = [k for k in table if k in every and k not in own]
     if not foreign:
@@ -816,6 +810,6 @@ def parse_liftoff_spec(table: dict, where: str, system: UnitSystem, model_nodes=
     release = _parse_release(table["release"], where, system, problems, model_nodes, vehicle)
     problems.raise_if_any()
     spec = LiftoffSpec(system, dt, duration, gravity, tuple(engines), release, plan,
-                       vehicle_weight, where)
+                       vehicle_weight, where, data_files=_library_files(libraries))
     check_plan(spec.parameters, plan, _sampling_where(where, campaign))
     return spec

@@ -37,8 +37,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from mcloads.inputs.distributions import (Constant, Problems, Weibull, check_keys, is_number,
-                                          parse_distribution, unit_factor)
+from mcloads.inputs.distributions import (REQUIRED, Constant, Problems, Weibull, check_keys,
+                                          is_number, name_value, parse_distribution,
+                                          suffixed_value, unit_factor)
 from mcloads.inputs.sampling import check_plan, parse_sampling_plan
 from mcloads.inputs.winds import SOUNDING_PARAMETER, parse_winds_section
 from mcloads.models.errors import InputError
@@ -90,27 +91,20 @@ class GroundWindSpec:
     direction_from_sounding: bool = False
     winds: object = None       # WindsSpec or None
     where: str = ""
+    data_files: tuple = ()     # (config name, full path, kind) of a user wind database's files
 
     @property
     def by_id(self) -> dict:
         return {} if self.winds is None else self.winds.by_id
 
 
-def _suffixed_length(t, base, w, system, problems, default_si=None):
-    keys = [k for k in t if k.startswith(base + "_") and k[len(base) + 1:] in SUFFIX_UNITS]
-    if len(keys) > 1:
-        problems.add(f"{w} {keys[1]}", f"one of {base}_ft / {base}_in / {base}_m", keys)
-    if not keys:
-        if default_si is None:
-            problems.add(f"{w} {base}_ft", "this key (a length, suffix _ft, _in or _m)", None,
-                         detail="missing key")
-            return None
-        return default_si / system.si_factor("length")
-    v = t[keys[0]]
-    if not (is_number(v) and v >= 0):
-        problems.add(f"{w} {keys[0]}", "a number >= 0", v)
-        return None
-    return float(v) * to_system(SUFFIX_UNITS[keys[0][len(base) + 1:]], system, "length")
+def _suffixed_length(t, base, w, system, problems, default_si=None, positive=False):
+    """``<base>_ft`` / ``_in`` / ``_m`` in ``system`` (the one reader of unit-suffixed keys,
+    :func:`~mcloads.inputs.distributions.suffixed_value`); ``positive``: > 0, else >= 0."""
+    default = REQUIRED if default_si is None else default_si / system.si_factor("length")
+    return suffixed_value(t, base, "length", system, w, problems, default=default,
+                          units=SUFFIX_UNITS, minimum=0.0, exclusive=positive,
+                          what="a length")
 
 
 def _number(t, key, w, problems, default, lo, hi, open_lo=False):
@@ -127,9 +121,8 @@ def _reference_speed(t, w, system, problems):
     where = f"{w} reference_speed"
     if isinstance(raw, dict) and raw.get("dist") == "table_3_1":
         check_keys(raw, {"dist", "range", "percentile"}, where, problems)
-        rng = raw.get("range", "ETR")
-        if rng not in TABLE_3_1_KT:
-            problems.add(f"{where} range", f"one of {sorted(TABLE_3_1_KT)}", rng)
+        rng = name_value(raw, "range", sorted(TABLE_3_1_KT), where, problems, default="ETR")
+        if rng is None:
             return None
         pct = raw.get("percentile")
         if pct is None:
@@ -174,7 +167,8 @@ def _nodes(t, w, problems, model_nodes, vehicle=None):
 
 
 def _diameters(t, w, system, problems, nodes):
-    d = _suffixed_length(t, "diameter", w, system, problems, default_si=120 * 0.0254)
+    d = _suffixed_length(t, "diameter", w, system, problems, default_si=120 * 0.0254,
+                         positive=True)
     out = {n: d for n in nodes}
     keys = [k for k in t if k.startswith("diameters_") and k[10:] in SUFFIX_UNITS]
     for k in keys:
@@ -256,9 +250,8 @@ def parse_ground_wind_spec(table: dict, where: str, system: UnitSystem, *, model
                    vehicle)
     diameters = _diameters(t, w, system, problems, nodes)
     pad_height = _suffixed_length(t, "pad_height", w, system, problems)
-    h_ref = _suffixed_length(t, "reference_height", w, system, problems, default_si=10 * 0.3048)
-    if h_ref is not None and h_ref <= 0:
-        problems.add(f"{w} reference_height", "a height > 0", h_ref)
+    h_ref = _suffixed_length(t, "reference_height", w, system, problems, default_si=10 * 0.3048,
+                             positive=True)
     params = {"ground_winds.reference_speed": _reference_speed(t, w, system, problems)}
     winds = None
     if "winds" in table:
@@ -289,6 +282,7 @@ def parse_ground_wind_spec(table: dict, where: str, system: UnitSystem, *, model
     params = {k: v for k, v in params.items() if v is not None}
     spec = GroundWindSpec(system, params, plan, nodes, diameters, pad_height, h_ref,
                           direction_from_sounding=from_sounding, winds=winds, where=where,
+                          data_files=tuple(winds.data_files) if winds is not None else (),
                           **spec_kw)
     check_plan(spec.parameters, plan, f"{where}: [inputs]")
     return spec

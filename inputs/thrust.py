@@ -246,15 +246,16 @@ def read_thrust_curve(path, system: UnitSystem = IN_LBF_S, name: str | None = No
             continue
         if tv <= prev_t:
             what = "repeated" if tv == prev_t else "unsorted"
-            p.add(where, f"a time greater than {prev_t!r} on line {prev_line}", tv,
-                  detail=f"{what} time; times must increase strictly")
+            p.add(f"{where}: column 1 (time)", f"a time greater than {prev_t!r} on line "
+                  f"{prev_line}", tv, detail=f"{what} time; times must increase strictly")
         if fv < 0:
-            p.add(where, "thrust >= 0", fv)
+            p.add(f"{where}: column 2 (thrust)", "thrust >= 0", fv)
         times.append(tv)
         thrusts.append(fv)
         prev_t, prev_line = max(prev_t, tv), j + 1
     if not p.errors and len(times) < 2:
-        p.add(fname, "at least 2 data rows", len(times))
+        p.add(hdr_where, "a unit header and at least 2 data rows", len(times),
+              detail="header only" if not times else None)
     p.raise_if_any()
     return ThrustCurve(name or path.stem, np.array(times) * ft, np.array(thrusts) * ff, str(path))
 
@@ -265,6 +266,7 @@ class ThrustLibrary:
 
     curves: dict
     source: str = ""
+    files: tuple = ()  # the CSV files read (full paths), for the campaign identity
 
     def __getitem__(self, name: str) -> ThrustCurve:
         return self.curves[name]
@@ -295,7 +297,7 @@ def load_library(directory, system: UnitSystem = IN_LBF_S) -> ThrustLibrary:
         if c is not None:
             curves[c.name] = c
     p.raise_if_any()
-    return ThrustLibrary(curves, str(directory))
+    return ThrustLibrary(curves, str(directory), tuple(str(f) for f in files))
 
 
 def default_library(system: UnitSystem = IN_LBF_S) -> ThrustLibrary:

@@ -311,7 +311,8 @@ def _check_profile(vals, rows, name, problems) -> None:
     for i in np.flatnonzero(np.diff(alt) <= 0)[:5]:
         problems.add(f"{name} line {lines[i + 1]} (altitude)",
                      f"an altitude above the previous line's {alt[i]:g} m (strictly increasing)",
-                     float(alt[i + 1]))
+                     float(alt[i + 1]),
+                     detail=f"{'repeated' if alt[i + 1] == alt[i] else 'unsorted'} altitude")
     if "speed" in vals:
         speed = vals["speed"]
         for i in np.flatnonzero(speed < 0)[:5]:
@@ -358,7 +359,9 @@ def read_sounding(path, system: UnitSystem | str = "m-N-s", *,
     cols = _columns(header, name, problems)
     problems.raise_if_any()
     if len(rows) < 2:
-        raise InputError(f"{name} line {header[0] + 1}", "at least 2 data lines", len(rows))
+        raise InputError(f"{name} line {header[0] if not rows else rows[0][0]}",
+                         "a header line and at least 2 data lines", len(rows),
+                         detail="header only" if not rows else None)
     vals = _values(rows, cols, name, problems)
     problems.raise_if_any()
     _check_profile(vals, rows, name, problems)
@@ -420,6 +423,7 @@ def load_database(name: str = DEFAULT_DATABASE, system: UnitSystem | str = "m-N-
         folder = Path(name)
         if not folder.is_absolute():
             folder = Path(base_dir) / folder
+        folder = folder.resolve()  # soundings are named by their full path in messages
         if not folder.is_dir():
             raise InputError(f"wind database {name!r}", "'default' or a folder of CSV soundings",
                              str(folder), detail="no such folder")
@@ -550,6 +554,7 @@ class WindsSpec:
     database: str
     soundings: tuple
     parameters: dict = field(default_factory=dict)
+    data_files: tuple = ()  # (config name, full path, kind) of a user database's CSVs
 
     @property
     def by_id(self) -> dict:
@@ -597,7 +602,19 @@ def parse_winds_section(table: dict, where: str, system: UnitSystem | str,
         problems.add(f"{w} weights", f"{n} numbers >= 0 with a sum > 0", weights)
     problems.raise_if_any()
     choice = sounding_choice(soundings, ids, weights)
-    return WindsSpec(name, tuple(soundings), {SOUNDING_PARAMETER: choice})
+    return WindsSpec(name, tuple(soundings), {SOUNDING_PARAMETER: choice},
+                     database_files(name, base_dir))
+
+
+def database_files(name: str, base_dir=".") -> tuple:
+    """``(config name, full path, kind)`` of the CSV files of a user wind database (``()`` for the
+    shipped ``"default"``: it belongs to the installed version), as :func:`load_database`
+    reads them; the campaign identity hashes their contents."""
+    if name == DEFAULT_DATABASE:
+        return ()
+    folder = Path(name) if Path(name).is_absolute() else Path(base_dir) / name
+    return tuple((f"{name.rstrip('/')}/{f.name}", str(f.resolve()), "wind sounding")
+                 for f in sorted(folder.glob("*.csv")))
 
 
 def draw_sounding(spec, plan, case_id: int) -> WindSounding:

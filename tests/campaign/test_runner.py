@@ -64,8 +64,11 @@ def test_changed_config_hash_is_refused_unless_forced(small_config_path, referen
     with pytest.raises(StoreError) as info:
         run_campaign(cfg, out, workers=0, progress_stream=null_stream)
     assert "different campaign" in str(info.value) and "--force" in str(info.value)
+    assert "config keys differ: model.damping.default" in str(info.value)
+    # --force starts over (issue 18): the old campaign moved aside, every case run again
     summary = run_campaign(cfg, out, workers=0, force=True, progress_stream=null_stream)
-    assert summary.run_cases == 0 and summary.done == SMALL_CASES
+    assert summary.run_cases == SMALL_CASES and summary.done == SMALL_CASES
+    assert summary.superseded is not None and (summary.superseded / "campaign.toml").exists()
 
 
 def test_existing_directory_without_resume_is_an_error(small_cfg, reference_dir, fresh_copy,
