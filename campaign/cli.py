@@ -89,7 +89,8 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--resume", action="store_true",
                      help="resume an existing directory (the default when it exists)")
     run.add_argument("--force", action="store_true",
-                     help="resume even if the directory's config hash differs")
+                     help="start over in an existing directory: its previous campaign is "
+                          "moved aside into DIR/.superseded-<time>/ before any case runs")
     run.add_argument("--no-report", action="store_true", help="skip statistics and report")
 
     status = sub.add_parser("status", help="report on a running or finished campaign")
@@ -404,7 +405,9 @@ def _event(out_dir: Path) -> str:
 def _report(out_dir: Path, html: bool, pdf: bool) -> None:
     """Make sure DIR holds what the report needs, then build it."""
     from .rerun import governing_cases, history_path, rerun_case
+    from .store import CampaignStore
 
+    CampaignStore(out_dir).verify_parts()  # a damaged part: one message naming it (exit 2)
     if not _statistics_current(out_dir):
         _stats(out_dir)
     context = None
@@ -421,7 +424,12 @@ def _report(out_dir: Path, html: bool, pdf: bool) -> None:
     except ImportError:
         print("mcloads: report builder not available", file=sys.stderr)
         return
-    paths = build_report(out_dir, html=html, pdf=pdf)
+    from .store import StoreWriteError
+
+    try:
+        paths = build_report(out_dir, html=html, pdf=pdf)
+    except OSError as exc:  # disk full: one message naming the file (the old one is kept)
+        raise StoreWriteError(exc.filename or out_dir, exc) from None
     for kind, path in paths.items():
         print(f"mcloads: {kind} report: {path}")
 
@@ -440,11 +448,13 @@ def _cmd_stats(args, parser) -> int:
 
 
 def _cmd_rerun(args, parser) -> int:
-    from .rerun import rerun_case
+    from .rerun import EXIT_NOT_REPRODUCED, rerun_case
 
-    for line in rerun_case(args.dir, args.case_id).lines():
-        print(line)
-    return 0
+    result = rerun_case(args.dir, args.case_id)
+    for line in result.lines():
+        print(line, file=sys.stdout if result.reproduced or not line.startswith(
+            "mcloads: error:") else sys.stderr)
+    return 0 if result.reproduced else EXIT_NOT_REPRODUCED
 
 
 def _cmd_report(args, parser) -> int:

@@ -20,8 +20,11 @@ Modes:
 ``scheduler="tcp://host:port"``
     attach to an existing cluster (``dask scheduler`` / ``dask worker`` on other machines,
     or dask-jobqueue on SLURM/PBS). Start those workers with ``--nthreads 1`` and
-    ``OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1`` in their environment: the results are
-    bitwise those of a local run only with one BLAS thread per worker.
+    ``OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1`` in their environment (each task also
+    pins OpenBLAS to one thread itself, :func:`run_batch`, so a ``--no-nanny`` worker gives
+    the same bits; MKL is not pinned at run time). ``[run] retries`` reaches any scheduler:
+    a batch it gives up on (``KilledWorker``) is resubmitted by the client up to that many
+    times. A lost scheduler ends the run with one :class:`SchedulerLostError`.
 
 Determinism: a case's draws depend only on (seed, case id), and every BLAS product of a
 case has a fixed shape independent of the batch (see ``mcloads.models.recovery``), so the
@@ -32,11 +35,14 @@ count (one).
 
 from __future__ import annotations
 
+import asyncio
+import logging
 import os
 import re
 import sys
 import time
 import uuid
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Protocol
 
@@ -67,8 +73,13 @@ class BatchOutput:
 
 
 def run_batch(context: BatchContext, batch: int, case_ids: list[int]) -> BatchOutput:
-    """The task function: run one batch of cases on a worker (module level, picklable)."""
-    out = context.run_batch(list(case_ids))
+    """The task function: run one batch of cases on a worker (module level, picklable).
+
+    The task pins its own BLAS threads (one, :func:`blas_threads`): its bits never depend
+    on how the worker was started (a ``dask worker --no-nanny`` lacks the nanny's
+    ``OPENBLAS_NUM_THREADS=1``)."""
+    with blas_threads(1):
+        out = context.run_batch(list(case_ids))
     out.batch = batch
     return out
 
@@ -116,6 +127,29 @@ def worker_environ() -> dict:
 class SchedulerError(InputError):
     """The Dask scheduler given with ``--scheduler`` cannot be used: a malformed address,
     no scheduler answering there, or no worker joining it."""
+
+
+class SchedulerLostError(SchedulerError):
+    """The connection to the Dask scheduler was lost during the run (the scheduler died or
+    the network failed), or a batch lost its worker more often than ``[run] retries``
+    allows. Every batch handed over before is written and kept; running the same command
+    again resumes."""
+
+
+def _is_connection_loss(exc: BaseException, client) -> bool:
+    """True when ``exc`` (raised while waiting for a result) means the scheduler is gone,
+    not that the task itself raised."""
+    from asyncio import CancelledError as AsyncCancelled
+    from concurrent.futures import CancelledError
+
+    from distributed.comm.core import CommClosedError
+
+    if isinstance(exc, (CancelledError, AsyncCancelled, CommClosedError, ConnectionError)):
+        return True
+    if "scheduler-connection-lost" in str(exc) or "already forgotten" in str(exc):
+        return True
+    status = str(getattr(client, "status", "running"))
+    return isinstance(exc, (OSError, TimeoutError)) and status != "running"
 
 
 _SCHEDULER_FORM = "a Dask scheduler address 'tcp://host:port' (e.g. tcp://10.0.0.5:8786)"
@@ -242,7 +276,8 @@ class Dispatcher:
         from distributed import Client, LocalCluster, as_completed
 
         cluster = None
-        with dask.config.set({"distributed.scheduler.allowed-failures": self.retries,
+        with _quiet_client_log(), \
+                dask.config.set({"distributed.scheduler.allowed-failures": self.retries,
                               "distributed.worker.daemon": False,
                               "distributed.admin.system-monitor.gil.enabled": False,
                               "distributed.nanny.pre-spawn-environ": worker_environ()}):
@@ -264,24 +299,84 @@ class Dispatcher:
                         else:
                             os.environ[k] = v
                 client = Client(cluster)
+            where = self.scheduler or "the local cluster"
+            written = 0
             try:
-                ctx = client.scatter(context, broadcast=True, hash=False)
+                try:
+                    ctx = client.scatter(context, broadcast=True, hash=False)
+                except Exception as exc:
+                    if _is_connection_loss(exc, client):
+                        raise self._lost(where, exc, 0, len(batches)) from None
+                    raise
                 run = uuid.uuid4().hex[:8]  # two campaigns may share a scheduler
-                futures = [client.submit(run_batch, ctx, b, ids, pure=False,
-                                         retries=self.retries, key=f"mcloads-batch-{b}-{run}")
-                           for b, ids in batches]
+                ids_of = dict(batches)
+                lost = {b: 0 for b in ids_of}  # resubmissions after KilledWorker
+
+                def submit(b):
+                    suffix = f"-r{lost[b]}" if lost[b] else ""
+                    fut = client.submit(run_batch, ctx, b, ids_of[b], pure=False,
+                                        retries=self.retries,
+                                        key=f"mcloads-batch-{b}-{run}{suffix}")
+                    batch_of[fut.key] = b
+                    return fut
+
+                batch_of: dict = {}
+                futures = [submit(b) for b, _ in batches]
                 pending = set(futures)
-                for fut in as_completed(futures):
+                queue = as_completed(futures)
+                for fut in _guarded(queue, lambda exc: (self._lost(where, exc, written,
+                                                                   len(batches))
+                                                        if _is_connection_loss(exc, client)
+                                                        else None)):
                     pending.discard(fut)
-                    stop = on_result(fut.result())
+                    try:
+                        result = fut.result()
+                    except (Exception, asyncio.CancelledError) as exc:
+                        b = batch_of.get(fut.key)
+                        if type(exc).__name__ == "KilledWorker" and b is not None:
+                            # [run] retries on any scheduler (its allowed-failures is its own)
+                            if self.scheduler and lost[b] < self.retries:
+                                lost[b] += 1
+                                again = submit(b)
+                                pending.add(again)
+                                queue.add(again)
+                                continue
+                            raise self._killed(b, ids_of[b], exc, written,
+                                               len(batches)) from None
+                        if _is_connection_loss(exc, client):
+                            raise self._lost(where, exc, written, len(batches)) from None
+                        raise
+                    stop = on_result(result)
+                    written += 1
                     fut.release()
                     if stop:  # early stop: queued batches never start, in-flight ones are dropped
                         client.cancel(list(pending), force=True)
                         break
             finally:
-                client.close()
+                try:
+                    client.close(timeout=10)
+                except Exception:  # a lost scheduler: nothing to detach from
+                    pass
                 if cluster is not None:
                     cluster.close()
+
+    def _lost(self, where, exc, written, total) -> SchedulerLostError:
+        return SchedulerLostError(
+            f"--scheduler {where}" if self.scheduler else where,
+            "a Dask scheduler connected until the end of the run", None,
+            detail=f"the connection was lost ({type(exc).__name__}: {_first_line(exc)}) after "
+                   f"{written} of the {total} batches of this run were written; they are kept "
+                   "in the campaign directory; start the scheduler and workers again and run "
+                   "the same command to resume the remaining cases")
+
+    def _killed(self, b, ids, exc, written, total) -> SchedulerLostError:
+        where = f"--scheduler {self.scheduler}" if self.scheduler else "the local cluster"
+        return SchedulerLostError(
+            where, f"workers that survive batch {b} (cases {ids[0]}..{ids[-1]}) within "
+                   f"[run] retries = {self.retries}", None,
+            detail=f"{_first_line(exc)}; {written} of the {total} batches of this run were "
+                   "written and are kept; check the workers' memory and logs, then run the "
+                   "same command to resume")
 
 
 class Progress:
@@ -331,6 +426,36 @@ class Progress:
         if self.tty:
             self.stream.write("\n")
             self.stream.flush()
+
+
+@contextmanager
+def _quiet_client_log():
+    """Keep Dask's client logger from printing tracebacks when the scheduler goes away
+    (the run ends with one :class:`SchedulerLostError` instead)."""
+    log = logging.getLogger("distributed.client")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
+
+
+def _guarded(iterable, translate):
+    """Iterate ``iterable``; an exception raised by the iteration itself for which
+    ``translate(exc)`` gives an exception is raised as that one instead."""
+    it = iter(iterable)
+    while True:
+        try:
+            item = next(it)
+        except StopIteration:
+            return
+        except (Exception, asyncio.CancelledError) as exc:
+            mapped = translate(exc)
+            if mapped is None:
+                raise
+            raise mapped from None
+        yield item
 
 
 def _first_line(exc: BaseException, limit: int = 200) -> str:

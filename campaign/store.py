@@ -7,6 +7,10 @@ Layout::
     DIR/extrema/part-NNNNN.parquet   long format: case_id, item, max, min, t_max, t_min
     DIR/events/part-NNNNN.parquet    case_id, event, time [s] (release, liftoff, ...)
     DIR/failures/part-NNNNN.parquet  case_id, error, traceback (per batch)
+    DIR/batches/part-NNNNN.json      the batch record: per part kind its rows, bytes, sha256
+                                     and case ids (written before the extrema part)
+    DIR/damaged/                     batches with a damaged part, set aside by a resume
+    DIR/.mcloads.lock                the lock of the `mcloads run` writing DIR
     DIR/failures.parquet       all failures, gathered at the end, with each failed case's
                                sampled inputs (the manifest row's columns)
     DIR/items.parquet          the output items: name, quantity, axis, plane, node, station, unit
@@ -25,6 +29,12 @@ written last, so a batch is either wholly present or absent: when writing a batc
 incomplete by a killed run are removed when the campaign is resumed
 (:meth:`CampaignStore.clean_incomplete`).
 
+Every part is verified when read (:meth:`CampaignStore.read_part`): its sha256, row count and
+case ids against the batch record (a directory written before records: its Parquet footer);
+a damaged part is a :class:`DamagedPartError` naming it, and a resume sets its whole batch
+aside and re-runs its cases (:meth:`CampaignStore.set_aside_damaged`). One ``mcloads run`` at
+a time writes a directory (:meth:`CampaignStore.lock`).
+
 Resume works by case ids, not batch numbers: the completed cases are the case ids in the
 complete extrema parts plus the failed cases recorded in complete batches
 (:meth:`CampaignStore.completed_cases`); the runner re-batches the remaining cases and numbers
@@ -34,9 +44,14 @@ runs.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import socket
+import sys
 import tempfile
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,6 +69,56 @@ class StoreError(InputError):
     """The campaign directory cannot be written or does not match the campaign."""
 
 
+class StoreWriteError(StoreError, OSError):
+    """Writing a file of the campaign directory failed (disk full, permissions): one clear
+    message naming the file; the previous version of the file (if any) is unchanged.
+
+    Both a :class:`StoreError` (the CLI prints it and exits with status 2) and an
+    :class:`OSError` (``errno`` kept) for callers that handle OSErrors."""
+
+    def __init__(self, path, exc: OSError):
+        path = Path(path)
+        cause = exc.strerror or str(exc)
+        if exc.errno:
+            cause += f" [errno {exc.errno}]"
+        StoreError.__init__(self, str(path), "space and permission to write this file", None,
+                            detail=f"{cause}; nothing was replaced: the previous "
+                                   f"{path.name} (if any) is unchanged; free space and "
+                                   "run the command again")
+        self.errno, self.strerror, self.filename = exc.errno, exc.strerror, str(path)
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+class DamagedPartError(StoreError):
+    """Part files of complete batches fail verification (content hash, size, footer, row
+    count or case ids against the batch record); ``damaged`` lists ``(path, reason)``."""
+
+    def __init__(self, root: Path, damaged: list[tuple[Path, str]]):
+        self.damaged = list(damaged)
+        root = Path(root)
+        names = [f"{_rel(root, p)} is damaged ({why})" for p, why in self.damaged[:10]]
+        more = f"; ... and {len(self.damaged) - 10} more" if len(self.damaged) > 10 else ""
+        it = "it" if len(self.damaged) == 1 else "their batches"
+        msg = (f"{root}: " + "; ".join(names) + more +
+               f": {it} will be re-run on resume (run the campaign again into this directory: "
+               "`mcloads run CONFIG --out " + str(root) + "`)")
+        ValueError.__init__(self, msg)
+        self.where, self.expected, self.found = str(root), "undamaged part files", None
+
+
+class LockedError(StoreError):
+    """Another ``mcloads run`` holds the campaign directory's lock."""
+
+
+def _rel(root: Path, path: Path) -> str:
+    try:
+        return str(Path(path).relative_to(root))
+    except ValueError:
+        return str(path)
+
+
 def _read_umask() -> int:
     mask = os.umask(0o022)  # read once at import (os.umask is process-wide: no later calls)
     os.umask(mask)
@@ -64,8 +129,20 @@ _UMASK = _read_umask()
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (tmp file in the same directory + rename)."""
+    """Write ``data`` to ``path`` atomically (tmp file in the same directory, fsync, rename).
+
+    An OSError (disk full, permissions) leaves ``path`` as it was and is raised as a
+    :class:`StoreWriteError` naming the file."""
     path = Path(path)
+    try:
+        _atomic_write(path, data)
+    except StoreWriteError:
+        raise
+    except OSError as exc:
+        raise StoreWriteError(path, exc) from None
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -83,8 +160,8 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def write_table(df: pd.DataFrame, path: Path, metadata: dict | None = None) -> None:
-    """Write a DataFrame as Parquet atomically; ``metadata`` goes to the schema as JSON."""
+def table_bytes(df: pd.DataFrame, metadata: dict | None = None) -> bytes:
+    """The Parquet file :func:`write_table` writes, as bytes."""
     table = pa.Table.from_pandas(df, preserve_index=False)
     meta = dict(table.schema.metadata or {})
     for key, value in (metadata or {}).items():
@@ -92,7 +169,12 @@ def write_table(df: pd.DataFrame, path: Path, metadata: dict | None = None) -> N
     table = table.replace_schema_metadata(meta)
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink, compression="zstd")
-    atomic_write_bytes(path, sink.getvalue().to_pybytes())
+    return sink.getvalue().to_pybytes()
+
+
+def write_table(df: pd.DataFrame, path: Path, metadata: dict | None = None) -> None:
+    """Write a DataFrame as Parquet atomically; ``metadata`` goes to the schema as JSON."""
+    atomic_write_bytes(path, table_bytes(df, metadata))
 
 
 def read_metadata(path: Path) -> dict:
@@ -134,6 +216,123 @@ class CampaignStore:
     def _part_files(self, kind: str) -> list[Path]:
         d = self.root / kind
         return sorted(d.glob("part-*.parquet")) if d.is_dir() else []
+
+    def record_path(self, batch: int) -> Path:
+        """The batch record ``DIR/batches/part-NNNNN.json``: per part kind its row count,
+        byte size, sha256 and case ids (written before the extrema part)."""
+        return self.root / RECORD_DIR / f"part-{batch:05d}.json"
+
+    @property
+    def lock_path(self) -> Path:
+        return self.root / LOCK_NAME
+
+    # ---- the lock: one run per directory ----------------------------------------------
+    @contextmanager
+    def lock(self, stream=None):
+        """Hold ``DIR/.mcloads.lock`` for the block: one ``mcloads run`` per directory.
+
+        The lock file (created atomically with ``os.link``, so it is never seen half
+        written) records the holder's pid, host, process start and time. A lock held by a
+        live process is a :class:`LockedError` naming the holder and the file. A stale
+        lock is taken over with a message on ``stream`` (stderr): on this host when its
+        pid is not alive (or is another process than the one that took it); from another
+        host when it was neither taken nor refreshed (each written batch refreshes it) for
+        :data:`STALE_LOCK_AGE_S` seconds.
+        """
+        stream = stream if stream is not None else sys.stderr
+        self.prepare()  # the directory exists and is writable (else one StoreError)
+        mine = json.dumps(_lock_info(), sort_keys=True).encode()
+        for attempt in range(3):
+            if self._try_lock(mine):
+                break
+            held, text = self._lock_holder()
+            stale = _lock_stale(held)
+            if stale is None:
+                raise LockedError(str(self.lock_path), "a campaign directory no other "
+                                  "`mcloads run` is writing", None,
+                                  detail=f"locked by pid {held.get('pid')} on host "
+                                         f"{held.get('host')!r} since {held.get('since')}; "
+                                         "wait for that run to end (or stop it); a lock "
+                                         "left by a dead run is taken over automatically")
+            if self._take_over(text):
+                print(f"mcloads: taking over the stale lock {self.lock_path} ({stale})",
+                      file=stream)
+        else:
+            raise LockedError(str(self.lock_path), "a lock file this run can take", None,
+                              detail="other runs keep taking it; try again")
+        self._held = mine
+        try:
+            yield self
+        finally:
+            self._held = None
+            try:
+                if self.lock_path.read_bytes() == mine:
+                    self.lock_path.unlink()
+            except OSError:
+                pass
+
+    def _try_lock(self, content: bytes) -> bool:
+        fd, tmp = tempfile.mkstemp(prefix=".mcloads.lock.", suffix=".tmp", dir=self.root)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(content)
+                fh.flush()
+                os.fsync(fh.fileno())
+            try:
+                os.link(tmp, self.lock_path)
+                return True
+            except FileExistsError:
+                return False
+        except OSError as exc:
+            raise StoreWriteError(self.lock_path, exc) from None
+        finally:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+
+    def _lock_holder(self) -> tuple[dict, bytes]:
+        try:
+            text = self.lock_path.read_bytes()
+        except FileNotFoundError:
+            return {"gone": True}, b""
+        try:
+            held = json.loads(text)
+            if not isinstance(held, dict):
+                raise ValueError
+        except ValueError:
+            held = {"unreadable": True}
+        try:
+            held["mtime"] = self.lock_path.stat().st_mtime
+        except OSError:
+            held["mtime"] = 0.0
+        return held, text
+
+    def _take_over(self, text: bytes) -> bool:
+        """Move the stale lock (whose content was ``text``) aside; False when it changed."""
+        aside = self.root / f".mcloads.lock.stale-{os.getpid()}-{time.time_ns()}"
+        try:
+            os.rename(self.lock_path, aside)
+        except FileNotFoundError:
+            return False
+        try:
+            if aside.read_bytes() != text:  # another run took it meanwhile: put it back
+                try:
+                    os.link(aside, self.lock_path)
+                except FileExistsError:
+                    pass
+                return False
+            return True
+        finally:
+            aside.unlink(missing_ok=True)
+
+    def refresh_lock(self) -> None:
+        """Touch the lock file held by this store (a heartbeat for other hosts)."""
+        if getattr(self, "_held", None):
+            try:
+                os.utime(self.lock_path)
+            except OSError:
+                pass
 
     # ---- creation and checks ------------------------------------------------------
     def prepare(self) -> None:
@@ -210,18 +409,122 @@ class CampaignStore:
         return {_part_number(p) for p in self._part_files("extrema")}
 
     def completed_cases(self) -> set[int]:
-        """Case ids done: in a complete extrema part, or failed in a complete batch."""
+        """Case ids done: in a complete extrema part, or failed in a complete batch.
+
+        The case ids come from the batch records (no part file is read); a part without a
+        record (a directory written before records existed) is read, verified."""
         done: set[int] = set()
-        for f in self._part_files("extrema"):
-            done.update(int(c) for c in pq.read_table(f, columns=["case_id"])
-                        .column("case_id").to_pylist())
         complete = self.completed_batches()
-        for f in self._part_files("failures"):
-            if _part_number(f) in complete:
-                done.update(int(c) for c in pq.read_table(f, columns=["case_id"])
-                            .column("case_id").to_pylist())
+        damaged = []
+        for kind in ("extrema", "failures"):
+            for f in self._part_files(kind):
+                b = _part_number(f)
+                if b not in complete:
+                    continue
+                rec = self.read_record(b).get(kind)
+                if rec is not None and "case_ids" in rec:
+                    done.update(int(c) for c in rec["case_ids"])
+                    continue
+                try:
+                    table = self.read_part(f, columns=["case_id"])
+                except DamagedPartError as err:
+                    damaged += err.damaged
+                    continue
+                done.update(int(c) for c in table.column("case_id").to_pylist())
+        if damaged:
+            raise DamagedPartError(self.root, damaged)
         limit = self.case_limit()
         return done if limit is None else {c for c in done if c < limit}
+
+    # ---- batch records and verification ----------------------------------------------
+    def read_record(self, batch: int) -> dict:
+        """``{kind: {"rows", "bytes", "sha256", "case_ids"}}`` of a batch ({} without a
+        record: a directory written before records, or a record that is unreadable)."""
+        path = self.record_path(batch)
+        try:
+            rec = json.loads(path.read_bytes())
+        except FileNotFoundError:
+            return {}
+        except (OSError, ValueError):
+            return {}
+        parts = rec.get("parts") if isinstance(rec, dict) else None
+        return parts if isinstance(parts, dict) else {}
+
+    def _check_part(self, path: Path, columns=None, record: dict | None = None):
+        """``(table, None)`` or ``(None, reason)`` for one part file."""
+        path = Path(path)
+        kind = path.parent.name
+        rec = (self.read_record(_part_number(path)) if record is None else record).get(kind)
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            return None, f"unreadable: {exc.strerror or exc}"
+        if rec is not None:
+            if hashlib.sha256(data).hexdigest() != rec.get("sha256"):
+                size = ("" if len(data) == rec.get("bytes") else
+                        f", {len(data)} bytes where {rec.get('bytes')} were written")
+                return None, f"sha256 mismatch{size}"
+        try:
+            table = pq.read_table(pa.BufferReader(data), columns=columns)
+        except (pa.ArrowException, OSError, ValueError) as exc:
+            text = (str(exc).strip().splitlines() or [""])[0][:160]
+            return None, f"not a readable Parquet file: {text}"
+        if rec is not None:
+            if "rows" in rec and table.num_rows != rec["rows"]:
+                return None, f"{table.num_rows} rows where {rec['rows']} were written"
+            if "case_ids" in rec and "case_id" in table.column_names:
+                ids = sorted({int(c) for c in table.column("case_id").to_pylist()})
+                if ids != sorted(int(c) for c in rec["case_ids"]):
+                    return None, "case ids differ from its batch record"
+        return table, None
+
+    def read_part(self, path: Path, columns=None) -> pa.Table:
+        """One part file, verified (against its batch record when there is one: sha256,
+        rows, case ids; else its Parquet footer); :class:`DamagedPartError` otherwise."""
+        table, why = self._check_part(path, columns)
+        if why is not None:
+            raise DamagedPartError(self.root, [(Path(path), why)])
+        return table
+
+    def damaged_parts(self) -> list[tuple[Path, str]]:
+        """``(path, reason)`` of every part of a complete batch that fails verification."""
+        complete = self.completed_batches()
+        out = []
+        for kind in PART_KINDS:
+            for f in self._part_files(kind):
+                if _part_number(f) in complete:
+                    _, why = self._check_part(f, columns=["case_id"])
+                    if why is not None:
+                        out.append((f, why))
+        return out
+
+    def verify_parts(self) -> None:
+        """:class:`DamagedPartError` naming every damaged part of a complete batch."""
+        damaged = self.damaged_parts()
+        if damaged:
+            raise DamagedPartError(self.root, damaged)
+
+    def set_aside_damaged(self, stream=None) -> list[Path]:
+        """Move every batch with a damaged part (all its parts and its record) to
+        ``DIR/damaged/``, so a resume re-runs its cases; one message per batch on
+        ``stream`` (stderr). Returns the moved files (their old paths)."""
+        stream = stream if stream is not None else sys.stderr
+        damaged = self.damaged_parts()
+        moved: list[Path] = []
+        stamp = time.strftime("%Y%m%dT%H%M%S")
+        for batch in sorted({_part_number(f) for f, _ in damaged}):
+            why = "; ".join(f"{_rel(self.root, f)} is damaged ({r})"
+                            for f, r in damaged if _part_number(f) == batch)
+            dest = self.root / DAMAGED_DIR / f"{stamp}-batch-{batch:05d}"
+            for path in [self.part_path(k, batch) for k in PART_KINDS] + \
+                    [self.record_path(batch)]:
+                if path.exists():
+                    dest.mkdir(parents=True, exist_ok=True)
+                    os.replace(path, dest / f"{path.parent.name}-{path.name}")
+                    moved.append(path)
+            print(f"mcloads: {why}: its batch is moved to {dest} and its cases re-run",
+                  file=stream)
+        return moved
 
     def next_part(self) -> int:
         """The first part number after every part file present (of any kind)."""
@@ -229,7 +532,9 @@ class CampaignStore:
         return max(numbers) + 1 if numbers else 0
 
     def clean_incomplete(self) -> list[Path]:
-        """Remove parts of incomplete batches and stale temporary files (a killed run's)."""
+        """Remove parts of incomplete batches and stale temporary files (a killed run's),
+        and set aside batches with a damaged part (:meth:`set_aside_damaged`), so that a
+        resume re-runs their cases."""
         complete = self.completed_batches()
         removed = []
         for kind in PART_KINDS:
@@ -241,6 +546,14 @@ class CampaignStore:
             for p in stale:
                 p.unlink(missing_ok=True)
                 removed.append(p)
+        d = self.root / RECORD_DIR
+        if d.is_dir():
+            stale = list(d.glob(".part-*.tmp"))
+            stale += [p for p in sorted(d.glob("part-*.json")) if _part_number(p) not in complete]
+            for p in stale:
+                p.unlink(missing_ok=True)
+                removed.append(p)
+        removed += self.set_aside_damaged()
         for d in (self.root, self.root / "histories"):  # atomic writes a kill interrupted
             for p in (d.glob(".*.tmp") if d.is_dir() else ()):
                 p.unlink(missing_ok=True)
@@ -256,13 +569,26 @@ class CampaignStore:
         batches.
         """
         written = []
+        parts = [(kind, table_bytes(df, meta), df)
+                 for kind, df, meta in (("events", events, {"units": {"time": "s"}}),
+                                        ("failures", failures, None),
+                                        ("extrema", extrema, {"units": units}))]
+        record = {"batch": int(batch), "parts": {
+            kind: {"rows": int(len(df)), "bytes": len(data),
+                   "sha256": hashlib.sha256(data).hexdigest(),
+                   "case_ids": sorted({int(c) for c in df["case_id"]})
+                   if "case_id" in df.columns else []}
+            for kind, data, df in parts}}
+        record_bytes = json.dumps(record, sort_keys=True).encode()
         try:
-            for kind, df, meta in (("events", events, {"units": {"time": "s"}}),
-                                   ("failures", failures, None),
-                                   ("extrema", extrema, {"units": units})):
+            for kind, data, _ in parts:
+                if kind == "extrema":  # the record before the completion marker
+                    atomic_write_bytes(self.record_path(batch), record_bytes)
+                    written.append(self.record_path(batch))
                 path = self.part_path(kind, batch)
-                write_table(df, path, meta)
+                atomic_write_bytes(path, data)
                 written.append(path)
+            self.refresh_lock()
         except BaseException:
             for path in written:
                 try:
@@ -278,7 +604,15 @@ class CampaignStore:
             files = [f for f in files if _part_number(f) in done]
         if not files:
             return pd.DataFrame()
-        frames = [pq.read_table(f, columns=columns).to_pandas() for f in files]
+        frames, damaged = [], []
+        for f in files:
+            table, why = self._check_part(f, columns)
+            if why is not None:
+                damaged.append((f, why))
+            elif not damaged:
+                frames.append(table.to_pandas())
+        if damaged:
+            raise DamagedPartError(self.root, damaged)
         limit = self.case_limit()
         if limit is not None:  # an early stop: the campaign is the prefix [0, N_stop)
             frames = [f[f["case_id"] < limit] if "case_id" in f.columns else f for f in frames]
@@ -331,7 +665,13 @@ class CampaignStore:
 
     def extrema_units(self) -> dict:
         files = self._part_files("extrema")
-        return read_metadata(files[0]).get("units", {}) if files else {}
+        if not files:
+            return {}
+        try:
+            return read_metadata(files[0]).get("units", {})
+        except (pa.ArrowException, OSError, ValueError) as exc:
+            raise DamagedPartError(self.root, [(files[0], f"not a readable Parquet file: "
+                                                f"{str(exc)[:160]}")]) from None
 
     def wide(self, column: str, items=None) -> pd.DataFrame:
         """One extrema column as a (case_id x item) table, case ids ascending."""
@@ -340,6 +680,51 @@ class CampaignStore:
 
 
 PART_KINDS = ("extrema", "events", "failures")
+RECORD_DIR = "batches"     # DIR/batches/part-NNNNN.json: the batch records
+DAMAGED_DIR = "damaged"    # damaged parts moved here on resume (kept for inspection)
+LOCK_NAME = ".mcloads.lock"
+STALE_LOCK_AGE_S = 12 * 3600  # a lock from another host, not refreshed this long, is stale
+
+
+def _proc_start(pid: int) -> str | None:
+    """The start time of process ``pid`` (Linux clock ticks since boot) or None."""
+    try:
+        with open(f"/proc/{int(pid)}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def _lock_info() -> dict:
+    return {"pid": os.getpid(), "host": socket.gethostname(), "start": _proc_start(os.getpid()),
+            "since": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "time": time.time()}
+
+
+def _lock_stale(held: dict) -> str | None:
+    """Why the lock described by ``held`` is stale, or None when its holder may be alive."""
+    if held.get("gone"):
+        return "released meanwhile"
+    if held.get("unreadable"):
+        age = time.time() - float(held.get("mtime", 0.0))
+        return f"unreadable, {age:.0f} s old" if age > 60 else None
+    pid, host = held.get("pid"), held.get("host")
+    if host == socket.gethostname() and isinstance(pid, int):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return f"pid {pid} on this host is not running"
+        except PermissionError:
+            pass  # alive, another user's
+        start = held.get("start")
+        now = _proc_start(pid)
+        if start is not None and now is not None and start != now:
+            return f"pid {pid} on this host is another process now"
+        return None
+    age = time.time() - max(float(held.get("mtime", 0.0)), float(held.get("time", 0.0) or 0.0))
+    if age > STALE_LOCK_AGE_S:
+        return (f"held by pid {pid} on host {host!r}, not refreshed for {age / 3600:.1f} h "
+                f"(> {STALE_LOCK_AGE_S / 3600:g} h)")
+    return None
 
 
 def _part_number(path: Path) -> int:

@@ -17,6 +17,7 @@ import pandas as pd
 
 from . import figures as F
 from . import interfaces as I
+from .atomic import write_atomic
 from .data import CampaignData, load_campaign
 from .document import Document, Para
 from .fmt import integer, num, ordered_quantities, quantity_label, unit_label
@@ -32,6 +33,10 @@ MAX_ELLIPSES = 6
 def _fig(doc, sec, fig, caption, html, pdf):
     if fig is None:
         sec.blocks.append(Para(f"(figure not available: {caption})", "note"))
+        return
+    if not doc.draw_figures:  # a text-only report (build_report(figures=False))
+        fig.clear()
+        sec.blocks.append(Para(f"(figure omitted in this text-only report: {caption})", "note"))
         return
     png, rgba = F.render(fig, html, pdf)
     doc.figure(sec, caption, png, rgba)
@@ -1430,7 +1435,10 @@ def _ground_winds_section(doc, data: CampaignData, summary):
 
 
 # -- entry point -----------------------------------------------------------------------------
-def build_document(data: CampaignData, html: bool = True, pdf: bool = True) -> Document:
+def build_document(data: CampaignData, html: bool = True, pdf: bool = True,
+                   figures: bool = True) -> Document:
+    """The report's document; ``figures=False`` replaces every figure by a note (a quick
+    text-only report: tables, warnings and provenance are the same)."""
     summary = data.item_summary()
     rec = data.record
     sub = (f"{data.description}  |  event {data.event}  |  "
@@ -1440,6 +1448,7 @@ def build_document(data: CampaignData, html: bool = True, pdf: bool = True) -> D
     doc = Document(title=f"Load report: {data.name}", subtitle=sub,
                    footer=f"mcloads load report — {data.name}"
                           + (" — SMOKE RUN" if data.smoke else ""))
+    doc.draw_figures = bool(figures)
     _provenance(doc, data, summary)
     _interfaces_section(doc, data, summary, html, pdf)
     wsec = doc.section("warnings", "Statistics warnings")
@@ -1458,24 +1467,67 @@ def build_document(data: CampaignData, html: bool = True, pdf: bool = True) -> D
     return doc
 
 
-def build_report(out_dir, html: bool = True, pdf: bool = True) -> dict[str, Path]:
+def build_report(out_dir, html: bool = True, pdf: bool = True,
+                 figures: bool = True) -> dict[str, Path]:
     """Write ``out_dir/report.html`` and/or ``out_dir/report.pdf``; returns their paths.
 
     Reads only the files of the campaign directory ``out_dir``. Missing optional files
     (statistics, histories, ellipses, ...) produce a note in the report, not an error.
+    ``figures=False``: a text-only report (every figure replaced by a note; about a third
+    of the time).
     """
     out_dir = Path(out_dir)
     if not out_dir.is_dir():
         raise FileNotFoundError(f"campaign directory not found: {out_dir}")
     data = load_campaign(out_dir)
-    doc = build_document(data, html=html, pdf=pdf)
+    doc = build_document(data, html=html, pdf=pdf, figures=figures)
     paths: dict[str, Path] = {}
     if html:
         p = out_dir / "report.html"
-        p.write_text(render_html(doc), encoding="utf-8")
+        _named(p, write_atomic, p, render_html(doc).encode("utf-8"))  # atomic, fsync'd
         paths["html"] = p
     if pdf:
         p = out_dir / "report.pdf"
-        render_pdf(doc, p)
+        _named(p, render_pdf, doc, p)  # atomic too (a temporary file renamed)
         paths["pdf"] = p
+    record_report_identity(out_dir, data, paths)
     return paths
+
+
+REPORT_RECORD = "report.json"
+
+
+def record_report_identity(out_dir, data: CampaignData, paths: dict) -> None:
+    """Record in ``out_dir/report.json`` what each report file written was made from: the
+    campaign's config hash, the extrema parts read (``completed_batches``, part numbers),
+    the cases and batches of the statistics shown. ``mcloads status`` calls a report
+    "stale" when these are not the directory's now. Written atomically; entries of report
+    files not written this time are kept."""
+    import json
+
+    out_dir = Path(out_dir)
+    st = data.statistics_meta or {}
+    parts = sorted(int(m.group(1)) for f in data.extrema_files
+                   if (m := re.fullmatch(r"part-(\d+)\.parquet", Path(f).name)))
+    entry = {"config_hash": data.record.get("config_hash"), "completed_batches": parts,
+             "statistics": {k: st.get(k) for k in ("config_hash", "n_cases",
+                                                   "completed_batches")} if st else None}
+    path = out_dir / REPORT_RECORD
+    try:
+        old = json.loads(path.read_text()) if path.exists() else {}
+    except (OSError, ValueError):
+        old = {}
+    old = old if isinstance(old, dict) else {}
+    for p in paths.values():
+        old[Path(p).name] = entry
+    _named(path, write_atomic, path, json.dumps(old, indent=1, sort_keys=True).encode())
+
+
+def _named(path: Path, fn, *args):
+    """``fn(*args)``; an OSError without a file name gets ``path`` (the CLI names it)."""
+    try:
+        return fn(*args)
+    except OSError as exc:
+        if not exc.filename:
+            exc.filename = str(path)
+        raise

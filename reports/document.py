@@ -51,6 +51,7 @@ class Document:
     subtitle: str
     sections: list[Section] = field(default_factory=list)
     footer: str = ""
+    draw_figures: bool = True  # False: figures become notes (a text-only report)
     _tables: int = 0
     _figs: int = 0
     _top: int = 0

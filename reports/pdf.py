@@ -12,10 +12,10 @@ never leaves a partial ``report.pdf``.
 
 from __future__ import annotations
 
-import os
 import textwrap
 from pathlib import Path
 
+from .atomic import replace_atomically
 from .document import Document, Fig, Para, Table
 from .figures import HTML_DPI, Figure, FigureCanvasAgg, matplotlib
 
@@ -310,19 +310,8 @@ def render_pdf(doc: Document, path: Path) -> int:
     On any error the temporary file is removed and ``path`` is left as it was (absent or
     the previous report), never a partial PDF.
     """
-    path = Path(path)
     pages, _ = _layout(doc)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        n = _write_pages(doc, pages, Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    return n
+    return replace_atomically(path, lambda tmp: _write_pages(doc, pages, tmp))
 
 
 def _write_pages(doc: Document, pages: list, path: Path) -> int:

@@ -37,6 +37,16 @@ def _copy(src: Path, dst: Path) -> Path:
 
 
 @pytest.fixture(scope="session")
+def smoke_report(smoke_dir, tmp_path_factory):
+    """``(dir, {"html": path, "pdf": path})``: the smoke campaign's full report, built once
+    for every module that only reads it (a copy: smoke_dir itself stays report-free)."""
+    from mcloads.reports.build import build_report
+
+    d = _copy(smoke_dir, tmp_path_factory.mktemp("report") / "camp")
+    return d, build_report(d)
+
+
+@pytest.fixture(scope="session")
 def copy_campaign(smoke_dir, tmp_path_factory):
     """Factory: a private copy of the smoke campaign (for edits)."""
     def make(tag: str) -> Path:

@@ -21,9 +21,8 @@ SECTION_TITLES = ["Title and provenance", "Interface design loads", "Statistics 
 
 
 @pytest.fixture(scope="module")
-def built(smoke_dir):
-    paths = build_report(smoke_dir)
-    return paths
+def built(smoke_report):
+    return smoke_report[1]
 
 
 def _blank_check(png_path, threshold=0.02):
@@ -58,7 +57,7 @@ def test_user_text_is_escaped(copy_campaign):
     toml = re.sub(r'(?m)^description = ".*"$', 'description = "a & b <i>x</i>"', toml,
                   count=1)
     (d / "campaign.toml").write_text(toml)
-    paths = build_report(d, pdf=False)
+    paths = build_report(d, pdf=False, figures=False)
     assert set(paths) == {"html"} and not (d / "report.pdf").exists()
     html = paths["html"].read_text(encoding="utf-8")
     assert "<script>alert" not in html

@@ -21,9 +21,8 @@ MATH_NAME = "cost $\\foo{ 5$ run"
 
 
 @pytest.fixture(scope="module")
-def audit_built(copy_campaign):
-    d = copy_campaign("audit")
-    return d, build_report(d)
+def audit_built(smoke_report):
+    return smoke_report
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +94,7 @@ def test_design_method_shown(copy_campaign, rewrite_statistics):
     df.loc[df["item"] == top["item"], f"design_method_{top['side']}"] = "gev-pivot"
     df.loc[df["item"] == other["item"], f"design_method_{other['side']}"] = "brand-new-x"
     rewrite_statistics(d, df, t)
-    html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
+    html = _text(build_report(d, pdf=False, figures=False)["html"].read_text(encoding="utf-8"))
     assert "Bound method" in html and "GEV tolerance (pivot at fitted shape)" in html
     assert "brand-new-x" in html
     assert re.search(rf"{re.escape(top['item'])}, {top['side']} side \(design value "
@@ -116,7 +115,7 @@ def test_item_warning_summary(copy_campaign, rewrite_statistics):
     tail = df.index[-5:]                          # items far from the top-8 tables
     df.loc[tail, "warnings"] = w
     rewrite_statistics(d, df, t)
-    html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
+    html = _text(build_report(d, pdf=False, figures=False)["html"].read_text(encoding="utf-8"))
     # the warnings box: its own section between the interface design loads and the model
     body = html[html.index("Title and provenance", html.index("Contents") + 200):]
     body = body[body.index("Statistics warnings"):]           # the section, not the TOC
@@ -154,7 +153,7 @@ def test_pdf_table_wraps_not_cuts():
 def test_pdf_headers_do_not_overlap(audit_built):
     from mcloads.reports.pdf import CHAR_W, FONT, _table_prep, _table_widths
 
-    doc = build_document(load_campaign(audit_built[0]), html=False, pdf=False)
+    doc = build_document(load_campaign(audit_built[0]), html=False, pdf=False, figures=False)
     from mcloads.reports.document import Table
     for b in (b for s in doc.sections for b in s.blocks if isinstance(b, Table)):
         widths = _table_widths(b, FONT["table"])
@@ -175,11 +174,11 @@ def test_history_without_item_column(copy_campaign):
     t = np.arange(0, 1.0, 0.01)
     pq.write_table(pa.table({"t": t, "SOME_OTHER_ITEM": np.sin(t)}),
                    d / "histories" / f"case-{case:06d}.parquet")
-    html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
+    html = _text(build_report(d, pdf=False, figures=False)["html"].read_text(encoding="utf-8"))
     assert f"does not hold {row['item']}" in html
     assert f"mcloads rerun DIR {case}" in html
     assert f"Case {case}, governing for {row['item']}" not in html   # no empty plot
-    doc = build_document(load_campaign(d), html=False, pdf=False)
+    doc = build_document(load_campaign(d), html=False, pdf=False, figures=False)
     from mcloads.reports.document import Table
     tab = next(b for s in doc.sections for b in s.blocks
                if isinstance(b, Table) and b.caption.startswith("Governing items: design"))
@@ -197,7 +196,8 @@ def test_resultants_have_no_min_bound(ground_winds_dir):
     assert res["design_min"].isna().all() and (res["side"] == "max").all()
     other = s[~s["item"].str.contains(":resultant")]
     assert not other["is_magnitude"].any()
-    html = _text(build_report(ground_winds_dir, pdf=False)["html"].read_text("utf-8"))
+    paths = build_report(ground_winds_dir, pdf=False, figures=False)
+    html = _text(paths["html"].read_text("utf-8"))
     assert "n/a (magnitude)" in html
 
 
@@ -217,7 +217,7 @@ def test_unvalidated_inputs_disclosed(audit_built, audit_html):
     assert "Unvalidated inputs" in html
     assert "SYNTHETIC curves" in html                    # default thrust library
     assert "ILLUSTRATIVE longitudinal model" in html
-    doc = build_document(load_campaign(audit_built[0]), html=False, pdf=False)
+    doc = build_document(load_campaign(audit_built[0]), html=False, pdf=False, figures=False)
     from mcloads.reports.document import Table
     tab = next(b for s in doc.sections for b in s.blocks
                if isinstance(b, Table) and b.caption.startswith("Governing items: design"))
@@ -227,7 +227,8 @@ def test_unvalidated_inputs_disclosed(audit_built, audit_html):
 
 
 def test_unvalidated_soundings(flight_winds_dir):
-    html = _text(build_report(flight_winds_dir, pdf=False)["html"].read_text("utf-8"))
+    paths = build_report(flight_winds_dir, pdf=False, figures=False)
+    html = _text(paths["html"].read_text("utf-8"))
     assert "SYNTHETIC soundings" in html
 
 

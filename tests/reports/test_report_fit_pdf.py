@@ -85,7 +85,7 @@ def test_report_names_chosen_family(copy_campaign, rewrite_statistics):
     assert np.isfinite(df.loc[sel, f"gev_xi_{side}"]).all()
     df.loc[sel, f"fit_{side}"] = "gev"
     rewrite_statistics(d, df, t)
-    html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
+    html = _text(build_report(d, pdf=False, figures=False)["html"].read_text(encoding="utf-8"))
     assert re.search(rf"{re.escape(top['item'])}, {side} side \(design value .{{0,200}}?fit family "
                      r"gev[^)]*\): histogram with the pdf of the chosen gev fit", html)
     row = load_campaign(d).item_summary().set_index("item").loc[top["item"]]
@@ -103,6 +103,6 @@ def test_old_statistics_without_params_falls_back(copy_campaign, rewrite_statist
               for pn in names]
     assert all(c in df.columns for c in params)
     rewrite_statistics(d, df.drop(columns=params), t)
-    html = _text(build_report(d, pdf=False)["html"].read_text(encoding="utf-8"))
+    html = _text(build_report(d, pdf=False, figures=False)["html"].read_text(encoding="utf-8"))
     assert "histogram with the NORMAL pdf of the sample mean and std" in html
     assert "histogram with the pdf of the chosen" not in html

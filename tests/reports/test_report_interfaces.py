@@ -229,8 +229,8 @@ def test_interface_table_first_after_provenance_and_equal_to_statistics(itf_repo
     tables = _tables(html)
     after = [t for t in tables if t[0] > _section_pos(html, "interfaces")]
     first = after[0]
-    assert first[1].startswith("Table ") and "Design loads at interface atlas_centaur" \
-        in first[1]
+    assert first[1].startswith("Table ") \
+        and "Design loads at interface Atlas/Centaur Sta 412 (atlas_centaur)" in first[1]
     assert _section_pos(html, "provenance") < _section_pos(html, "interfaces") \
         < _section_pos(html, "model")
     st = pd.read_parquet(d / "statistics.parquet").set_index("item")
@@ -257,7 +257,7 @@ def test_interface_table_first_after_provenance_and_equal_to_statistics(itf_repo
     assert [r[4] for r in rows if r[0].startswith(("Axial load factor", "Lateral load"))] \
         == ["g"] * 3                                           # load factors in g
     # the second interface follows as its own table
-    assert "Design loads at interface centaur_surveyor" in after[1][1]
+    assert "Design loads at interface Centaur/Surveyor Sta 173 (centaur_surveyor)" in after[1][1]
     lab = pd.read_parquet(d / "items.parquet").set_index("item").loc["P_21-22_at21", "label"]
     assert lab.startswith("Atlas/Centaur Sta 412 axial force")
     assert first[2][0][1] == f"{lab.split(' (')[0][len('Atlas/Centaur Sta 412 '):]} " \
@@ -342,7 +342,7 @@ def test_design_convergence_figure_none_without_rows():
 def test_old_directory_without_new_columns_builds(copy_campaign):
     d = copy_campaign("itf-old")
     strip_interface_columns(d)
-    paths = build_report(d, pdf=False)
+    paths = build_report(d, pdf=False, figures=False)
     html = paths["html"].read_text(encoding="utf-8")
     assert "No interface items recorded" in html
     assert "Governing items: design bound" in html

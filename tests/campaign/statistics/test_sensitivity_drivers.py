@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import shutil
 
 import numpy as np
 import pandas as pd
@@ -234,6 +235,7 @@ def test_campaign_without_driver_events_or_curves_still_works(tmp_path):
     for f in ev_dir.glob("*.parquet"):   # an older campaign: events without driver rows
         ev = pd.read_parquet(f)
         ev[~ev["event"].str.startswith("driver:")].to_parquet(f)
+    shutil.rmtree(tmp_path / "batches", ignore_errors=True)  # ... and without batch records
     df, _ = CS._sensitivity_table(tmp_path, items, ids, X, warn)
     assert set(df["kind"]) == {"numeric"} and set(df["input"]) == {"noise"}
 
