@@ -204,7 +204,9 @@ def itf_dir(copy_campaign):
 @pytest.fixture(scope="module")
 def itf_report(itf_dir):
     d, info = itf_dir
-    paths = build_report(d)
+    # text-only: these tests read tables, captions and section order (the figures of the
+    # same report are rendered and checked in test_report.py)
+    paths = build_report(d, figures=False)
     return d, info, paths["html"].read_text(encoding="utf-8"), paths
 
 
