@@ -99,6 +99,11 @@ def campaign_record(cfg: CampaignConfig, smoke: bool) -> str:
                      else str(Path.cwd())),
         "versions": software_versions(),
     }
+    # the values the run used where the file left a key to its default (for the report;
+    # [mcloads] is not part of the config hash)
+    raw["mcloads"]["resolved"] = {"campaign.sampling": cfg.sampling,
+                                  "outputs.recovery": cfg.outputs.recovery,
+                                  "model.vehicle": cfg.model.vehicle}
     if vehicle is not None:
         raw["mcloads"]["vehicle_sha256"] = vehicle
     if files:  # the user data files read, by their name in the config (part of the hash)
@@ -156,7 +161,7 @@ def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: i
                  scheduler: str | None = None, resume: bool = True, force: bool = False,
                  smoke: bool = False, build_context=None, progress_stream=None,
                  after_write=None, connect_timeout_s=None,
-                 worker_timeout_s: float = 120.0) -> RunSummary:
+                 worker_timeout_s: float = 120.0, reporter=None) -> RunSummary:
     """Run (or resume) a campaign into ``out_dir``.
 
     Parameters
@@ -184,6 +189,9 @@ def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: i
         ``distributed.comm.timeouts.connect``, 30 s) and for its first worker (120 s). The
         scheduler is attached before any model is built or file written; a failure is a
         :class:`~mcloads.campaign.dispatch.SchedulerError`.
+    reporter : PhaseReporter, optional
+        The live display of the run's phases (:mod:`mcloads.campaign.progress`): models,
+        workers, cases. Without it, ``progress_stream`` gets the cases' progress only.
     """
     t0 = time.monotonic()
     out_dir = Path(out_dir) if out_dir is not None else default_out_dir(cfg, smoke)
@@ -199,18 +207,22 @@ def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: i
     dispatcher = Dispatcher(workers=workers, scheduler=scheduler, retries=cfg.run.retries,
                             worker_timeout_s=worker_timeout_s,
                             connect_timeout_s=connect_timeout_s)
+    if reporter is not None and scheduler is not None:
+        reporter.phase("workers", label=f"connecting to {scheduler}")
     dispatcher.connect()  # an external cluster answers, with a worker, before any work
     try:
         with store.lock():  # one run per directory: a second one is refused (LockedError)
             return _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
-                        progress_stream, after_write, force)
+                        progress_stream, after_write, force, reporter)
     finally:
         dispatcher.close()
 
 
 def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
-         progress_stream, after_write, force=False) -> RunSummary:
+         progress_stream, after_write, force=False, reporter=None) -> RunSummary:
     store.prepare()  # writable? (before any model is built or case runs)
+    if reporter is not None:
+        reporter.phase("models")
     if build_context is None:
         from .pipeline import build_context
     # The models (eigen solutions, static flexibility) are built once here and shipped to
@@ -250,7 +262,12 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
     remaining = [c for c in range(cfg.cases) if c not in done_cases
                  and (stopped_at is None or c < stopped_at)]
     todo = batch_cases(remaining, cfg.run.batch_size, first=first_part)
-    progress = Progress(cfg.cases, done=len(done_cases), stream=progress_stream)
+    progress = Progress(cfg.cases, done=len(done_cases), stream=progress_stream,
+                        reporter=reporter)
+
+    def start_cases() -> None:  # the dispatcher's workers are up: the cases phase
+        if reporter is not None:
+            reporter.phase("cases", total=cfg.cases, done=progress.done)
     timings: dict[str, float] = {}
     units = context.extrema_units()
 
@@ -260,7 +277,8 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
             store.write_batch(out.batch, out.extrema, out.events, out.failures, units)
         for k, v in out.seconds.items():
             timings[k] = timings.get(k, 0.0) + v
-        progress.update(len(set(out.extrema["case_id"])) + len(out.failures))
+        progress.update(len(set(out.extrema["case_id"])) + len(out.failures),
+                        failed=len(out.failures))
         if after_write is not None:
             after_write(out)
         if stop is not None and stopped_at is None:
@@ -270,10 +288,20 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
                     return True
         return False
 
+    if reporter is not None:
+        if todo and (dispatcher.scheduler is not None or dispatcher.workers > 0):
+            reporter.phase("workers", label=(
+                f"connecting to {dispatcher.scheduler}" if dispatcher.scheduler is not None
+                else f"starting {dispatcher.workers} Dask worker"
+                     f"{'s' if dispatcher.workers != 1 else ''}"))
+        else:
+            start_cases()
     try:
-        dispatcher.run(context, todo, on_result)
+        dispatcher.run(context, todo, on_result, on_start=start_cases)
     finally:
         progress.close()
+        if reporter is not None:
+            reporter.end()
     with _store_errors(out_dir):
         failures = store.gather_failures()
         ext = store.read_extrema(items=[context.first_item()])

@@ -244,7 +244,7 @@ def _provenance(doc, data: CampaignData, summary):
         ("Cases done", integer(len(done))),
         ("Cases failed", integer(failed)),
         ("Unit system", data.units or "—"),
-        ("Vehicle model", str(data.config.get("model", {}).get("vehicle", "—"))),
+        ("Vehicle model", _vehicle_text(data.config)),
         ("Statistics: probability / confidence",
          f"{st.get('probability', data.config.get('statistics', {}).get('probability', '—'))}"
          f" / {st.get('confidence', data.config.get('statistics', {}).get('confidence', '—'))}"
@@ -280,6 +280,24 @@ def _get(cfg: dict, dotted: str, default=None):
             return default
         cur = cur[k]
     return cur
+
+
+def _vehicle_text(cfg: dict) -> str:
+    """``[model] vehicle`` as written, with the file it resolved to when that differs."""
+    given = _get(cfg, "model.vehicle")
+    resolved = _get(cfg, "mcloads.resolved", {}).get("model.vehicle")
+    if given is None:
+        return str(resolved or "—")
+    return str(given) if not resolved or resolved == given else f"{given} ({resolved})"
+
+
+def _setting(cfg: dict, dotted: str):
+    """A campaign setting as the file gives it, else the value the run resolved for it
+    (``[mcloads] resolved`` of campaign.toml: the default), else None."""
+    value = _get(cfg, dotted)
+    if value is None:
+        value = _get(cfg, "mcloads.resolved", {}).get(dotted)
+    return value
 
 
 RECOVERY_TEXT = {"acceleration": "mode acceleration", "displacement": "mode displacement",
@@ -323,10 +341,10 @@ def _run_settings(data: CampaignData) -> list[tuple[str, str]]:
         rows.append((label, "—" if val is None or val == "" else str(val)))
     add("Time step dt", _get(cfg, "time.dt"))
     add("Duration", _get(cfg, "time.duration"))
-    samp = _get(cfg, "campaign.sampling")
+    samp = _setting(cfg, "campaign.sampling")
     add("Sampling design", f"{samp} (case i's draws depend only on the seed and i)"
         if samp == "random" else samp)
-    rec = _get(cfg, "outputs.recovery")
+    rec = _setting(cfg, "outputs.recovery")
     add("Load recovery", f"{RECOVERY_TEXT.get(str(rec), rec)} ({rec})" if rec else None)
     grav = _get(cfg, "inputs.gravity")
     add("Gravity", "not set in campaign.toml" if grav is None else ("on (m g on every mass, static deflection at "
@@ -1468,17 +1486,21 @@ def build_document(data: CampaignData, html: bool = True, pdf: bool = True,
 
 
 def build_report(out_dir, html: bool = True, pdf: bool = True,
-                 figures: bool = True) -> dict[str, Path]:
+                 figures: bool = True, on_phase=None) -> dict[str, Path]:
     """Write ``out_dir/report.html`` and/or ``out_dir/report.pdf``; returns their paths.
 
     Reads only the files of the campaign directory ``out_dir``. Missing optional files
     (statistics, histories, ellipses, ...) produce a note in the report, not an error.
     ``figures=False``: a text-only report (every figure replaced by a note; about a third
-    of the time).
+    of the time). ``on_phase(name)``, optional: called with ``"HTML"`` before the document
+    (its figures, shared by both) and the HTML are made, with ``"PDF"`` before the PDF is
+    rendered (a progress display; with ``html=False`` the document counts as the PDF's).
     """
     out_dir = Path(out_dir)
     if not out_dir.is_dir():
         raise FileNotFoundError(f"campaign directory not found: {out_dir}")
+    phase = on_phase or (lambda name: None)
+    phase("HTML" if html else "PDF")
     data = load_campaign(out_dir)
     doc = build_document(data, html=html, pdf=pdf, figures=figures)
     paths: dict[str, Path] = {}
@@ -1487,6 +1509,8 @@ def build_report(out_dir, html: bool = True, pdf: bool = True,
         _named(p, write_atomic, p, render_html(doc).encode("utf-8"))  # atomic, fsync'd
         paths["html"] = p
     if pdf:
+        if html:
+            phase("PDF")
         p = out_dir / "report.pdf"
         _named(p, render_pdf, doc, p)  # atomic too (a temporary file renamed)
         paths["pdf"] = p
