@@ -8,8 +8,10 @@ Subcommands::
     mcloads example write NAME PATH
     mcloads validate [CONFIG]
     mcloads run [CONFIG] [--out DIR] [--cases N] [--batch-size N] [--smoke] [--workers N]
-                [--scheduler ADDRESS] [--resume] [--force]
+                [--scheduler ADDRESS] [--resume] [--force] [--quiet | --progress MODE]
     mcloads status DIR
+    mcloads stats DIR [--quiet | --progress MODE]
+    mcloads report DIR [--html] [--pdf] [--quiet | --progress MODE]
 
 User mistakes (bad files, unknown names) print one clear message and exit with status 2,
 never a traceback.
@@ -92,12 +94,14 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="start over in an existing directory: its previous campaign is "
                           "moved aside into DIR/.superseded-<time>/ before any case runs")
     run.add_argument("--no-report", action="store_true", help="skip statistics and report")
+    _add_progress_args(run)
 
     status = sub.add_parser("status", help="report on a running or finished campaign")
     status.add_argument("dir", type=Path)
 
     stats = sub.add_parser("stats", help="compute the campaign statistics of DIR")
     stats.add_argument("dir", type=Path)
+    _add_progress_args(stats)
 
     rerun = sub.add_parser("rerun", help="rebuild one case with full time histories")
     rerun.add_argument("dir", type=Path)
@@ -107,7 +111,28 @@ def _build_parser() -> argparse.ArgumentParser:
     report.add_argument("dir", type=Path)
     report.add_argument("--html", action="store_true", help="HTML only (default: both)")
     report.add_argument("--pdf", action="store_true", help="PDF only (default: both)")
+    _add_progress_args(report)
     return parser
+
+
+def _add_progress_args(cmd: argparse.ArgumentParser) -> None:
+    """``--quiet`` / ``--progress MODE`` of the commands that show their phases."""
+    group = cmd.add_mutually_exclusive_group()
+    group.add_argument("--quiet", action="store_true",
+                       help="no progress display and no timing summary (errors and the "
+                            "results stay)")
+    group.add_argument("--progress", choices=("auto", "tty", "lines", "json"), default="auto",
+                       help="progress on stderr: auto (an updating line on a terminal, "
+                            "periodic lines otherwise; the default), tty, lines, or json "
+                            "(one JSON object per update, for CI logs)")
+
+
+def _reporter(args, stream=None):
+    """The :class:`~mcloads.campaign.progress.PhaseReporter` the flags ask for."""
+    from .progress import PhaseReporter
+
+    mode = "quiet" if getattr(args, "quiet", False) else getattr(args, "progress", "auto")
+    return PhaseReporter(stream=stream, mode=mode)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -307,10 +332,21 @@ def _cmd_validate(args, parser) -> int:
 
 
 def _cmd_run(args, parser) -> int:
+    reporter = _reporter(args)  # its clock starts now: "total" is the whole command
+    if reporter.mode == "tty":  # at once (an error erases it); piped: once the campaign is
+        reporter.phase("models")  # valid and its directory locked (an error: one line)
+    try:
+        return _run_command(args, reporter)
+    except BaseException:
+        reporter.clear()  # the error message on a line of its own
+        raise
+
+
+def _run_command(args, reporter) -> int:
     import os
 
     from .config import load_config
-    from .runner import print_summary, run_campaign
+    from .runner import run_campaign
 
     if args.scheduler is not None:  # its form before any work; that it answers: run_campaign
         from .dispatch import check_scheduler_address
@@ -324,40 +360,52 @@ def _cmd_run(args, parser) -> int:
     if workers < 0:
         raise InputError("--workers", "an integer >= 0", workers)
     summary = run_campaign(cfg, args.out, workers=workers, scheduler=args.scheduler,
-                           resume=True, force=args.force, smoke=args.smoke)
-    print_summary(summary)
+                           resume=True, force=args.force, smoke=args.smoke, reporter=reporter)
+    reporter.end()
+    for line in summary.lines():
+        if reporter.mode == "quiet" and line.startswith("mcloads: time in batches"):
+            continue  # --quiet: no timing lines
+        print(line)
     if not args.no_report:
-        _post_run(summary.out_dir)
+        _post_run(summary.out_dir, reporter)
+    reporter.summary()
     if summary.failed and cfg.run.fail_on_case_errors:
         return EXIT_CASE_FAILURES
     return 0
 
 
-def _post_run(out_dir: Path) -> None:
+def _post_run(out_dir: Path, reporter=None) -> None:
     """Statistics and the report at the end of a run."""
     if not _case_counts(out_dir)[0]:
         print("mcloads: no case completed: no statistics and no report", file=sys.stderr)
         return
-    _stats(out_dir)
-    _report(out_dir, html=True, pdf=True)
+    _stats(out_dir, reporter)
+    _report(out_dir, html=True, pdf=True, reporter=reporter)
 
 
-def _stats(out_dir: Path) -> None:
+def _stats(out_dir: Path, reporter=None) -> None:
+    from .progress import NullReporter
     from .statistics.campaign_stats import compute_campaign_statistics, summary_lines
 
-    stats = compute_campaign_statistics(out_dir)
-    for line in summary_lines(stats):
-        print(line)
+    reporter = reporter if reporter is not None else NullReporter()
+    reporter.phase("statistics")
+    stats = compute_campaign_statistics(out_dir, progress=reporter.callback("statistics"))
+    lines = list(summary_lines(stats))
     done, planned = _case_counts(out_dir)
     if planned is not None and done < planned:
-        print(f"mcloads: PARTIAL statistics: {done} of {planned} planned cases completed "
-              "(the campaign is running or was interrupted; run `mcloads stats` again later)")
-    print(f"mcloads: statistics in {out_dir / 'statistics.parquet'}")
+        lines.append(f"mcloads: PARTIAL statistics: {done} of {planned} planned cases completed "
+                     "(the campaign is running or was interrupted; run `mcloads stats` again "
+                     "later)")
+    lines.append(f"mcloads: statistics in {out_dir / 'statistics.parquet'}")
     if _event(out_dir) == "flight-winds":  # T96 App. A per station
         from .flight_pipeline import titan_station_combination
 
         titan_station_combination(out_dir)
-        print(f"mcloads: load combination (T96 App. A) in {out_dir / 'combination.parquet'}")
+        lines.append(f"mcloads: load combination (T96 App. A) in "
+                     f"{out_dir / 'combination.parquet'}")
+    reporter.end()  # the phase line finished before the results are printed
+    for line in lines:
+        print(line)
 
 
 def _case_counts(out_dir: Path) -> tuple[int, int | None]:
@@ -402,23 +450,30 @@ def _event(out_dir: Path) -> str:
     return meta.get("event", camp.get("event", ""))
 
 
-def _report(out_dir: Path, html: bool, pdf: bool) -> None:
+def _report(out_dir: Path, html: bool, pdf: bool, reporter=None) -> None:
     """Make sure DIR holds what the report needs, then build it."""
+    from .progress import NullReporter
     from .rerun import governing_cases, history_path, rerun_case
     from .store import CampaignStore
 
+    reporter = reporter if reporter is not None else NullReporter()
     CampaignStore(out_dir).verify_parts()  # a damaged part: one message naming it (exit 2)
     if not _statistics_current(out_dir):
-        _stats(out_dir)
+        _stats(out_dir, reporter)
     context = None
-    for case in governing_cases(out_dir):
-        if not history_path(out_dir, case).exists():
-            if context is None:
-                from .rerun import load_campaign_config
-                from .runner import build_campaign_context
+    todo = [case for case in governing_cases(out_dir)
+            if not history_path(out_dir, case).exists()]
+    if todo:
+        reporter.phase("reruns", total=len(todo))
+    for k, case in enumerate(todo):
+        if context is None:
+            from .rerun import load_campaign_config
+            from .runner import build_campaign_context
 
-                context = build_campaign_context(load_campaign_config(out_dir))
-            rerun_case(out_dir, case, context)
+            context = build_campaign_context(load_campaign_config(out_dir))
+        rerun_case(out_dir, case, context)
+        reporter.update(done=k + 1)
+    reporter.end()
     try:
         from mcloads.reports.build import build_report
     except ImportError:
@@ -427,9 +482,10 @@ def _report(out_dir: Path, html: bool, pdf: bool) -> None:
     from .store import StoreWriteError
 
     try:
-        paths = build_report(out_dir, html=html, pdf=pdf)
+        paths = build_report(out_dir, html=html, pdf=pdf, on_phase=reporter.phase)
     except OSError as exc:  # disk full: one message naming the file (the old one is kept)
         raise StoreWriteError(exc.filename or out_dir, exc) from None
+    reporter.end()  # (not on a failure: the phase did not finish)
     for kind, path in paths.items():
         print(f"mcloads: {kind} report: {path}")
 
@@ -442,8 +498,14 @@ def _require_campaign_dir(path: Path) -> None:
 
 
 def _cmd_stats(args, parser) -> int:
-    _require_campaign_dir(args.dir)
-    _stats(args.dir)
+    reporter = _reporter(args)
+    try:
+        _require_campaign_dir(args.dir)
+        _stats(args.dir, reporter)
+    except BaseException:
+        reporter.clear()
+        raise
+    reporter.summary()
     return 0
 
 
@@ -463,7 +525,13 @@ def _cmd_report(args, parser) -> int:
         raise InputError(str(args.dir), "a campaign directory with completed cases to report",
                          "no completed case")
     html, pdf = (True, True) if not (args.html or args.pdf) else (args.html, args.pdf)
-    _report(args.dir, html=html, pdf=pdf)
+    reporter = _reporter(args)
+    try:
+        _report(args.dir, html=html, pdf=pdf, reporter=reporter)
+    except BaseException:
+        reporter.clear()
+        raise
+    reporter.summary()
     return 0
 
 

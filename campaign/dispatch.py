@@ -252,26 +252,30 @@ class Dispatcher:
             client.close()
 
     def run(self, context: BatchContext, batches: Iterable[tuple[int, list[int]]],
-            on_result: Callable[[BatchOutput], bool | None]) -> None:
+            on_result: Callable[[BatchOutput], bool | None],
+            on_start: Callable[[], None] | None = None) -> None:
         """Run ``batches``, handing each result to ``on_result`` in completion order.
 
         When ``on_result`` returns True (an early stop) the remaining batches are cancelled:
         queued ones never start, those in flight are discarded (their results are never
-        handed over), and ``run`` returns.
+        handed over), and ``run`` returns. ``on_start()`` is called once the workers hold
+        the context, before the first batch runs (the progress display's "cases" phase).
         """
+        on_start = on_start or (lambda: None)
         batches = list(batches)
         if not batches:
             self.close()
             return
         if self.scheduler is None and self.workers == 0:
+            on_start()
             with blas_threads(1):
                 for b, ids in batches:
                     if on_result(run_batch(context, b, ids)):
                         return
             return
-        self._run_dask(context, batches, on_result)
+        self._run_dask(context, batches, on_result, on_start)
 
-    def _run_dask(self, context, batches, on_result) -> None:
+    def _run_dask(self, context, batches, on_result, on_start=lambda: None) -> None:
         import dask
         from distributed import Client, LocalCluster, as_completed
 
@@ -291,6 +295,10 @@ class Dispatcher:
                     cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                            processes=True, dashboard_address=None,
                                            worker_dashboard_address=None,
+                                           # no dashboard; the scheduler's HTTP server
+                                           # (health routes) on a free port: never the
+                                           # "Port 8787 is already in use" warning
+                                           scheduler_kwargs={"dashboard_address": ":0"},
                                            silence_logs=40)
                 finally:
                     for k, v in saved.items():
@@ -308,6 +316,7 @@ class Dispatcher:
                     if _is_connection_loss(exc, client):
                         raise self._lost(where, exc, 0, len(batches)) from None
                     raise
+                on_start()
                 run = uuid.uuid4().hex[:8]  # two campaigns may share a scheduler
                 ids_of = dict(batches)
                 lost = {b: 0 for b in ids_of}  # resubmissions after KilledWorker
@@ -386,12 +395,17 @@ class Progress:
     in place; off a terminal a line ``mcloads: done/total cases done, rate cases/s, ETA``
     is written on the first update, then at most every ``interval_s`` seconds, and when the
     campaign is done. The rate counts only the cases of this run (not those resumed).
+
+    With ``reporter`` (a :class:`~mcloads.campaign.progress.PhaseReporter`) the updates go to
+    its "cases" phase instead (one display for every phase of a run; failures counted).
     """
 
     def __init__(self, total: int, done: int = 0, stream=None, interval_s: float = 10.0,
-                 clock=time.monotonic):
+                 clock=time.monotonic, reporter=None):
         self.total, self.done = total, done
         self.start_done = done
+        self.failed = 0
+        self.reporter = reporter
         self.stream = stream or sys.stderr
         self.tty = hasattr(self.stream, "isatty") and bool(self.stream.isatty())
         self.clock = clock
@@ -403,8 +417,12 @@ class Progress:
         dt = (self.clock() if now is None else now) - self.t0
         return (self.done - self.start_done) / dt if dt > 0 else 0.0
 
-    def update(self, n: int) -> None:
+    def update(self, n: int, failed: int = 0) -> None:
         self.done += n
+        self.failed += failed
+        if self.reporter is not None:
+            self.reporter.update(done=self.done, failed=self.failed, total=self.total)
+            return
         now = self.clock()
         rate = self.rate(now)
         eta = (self.total - self.done) / rate if rate > 0 else float("nan")
@@ -423,6 +441,8 @@ class Progress:
             self.stream.flush()
 
     def close(self) -> None:
+        if self.reporter is not None:
+            return
         if self.tty:
             self.stream.write("\n")
             self.stream.flush()

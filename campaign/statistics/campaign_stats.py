@@ -988,7 +988,8 @@ def _folded_statistics(items, case_ids, X, T, p, c, rule, design, info, warn, fo
 def compute_campaign_statistics(out_dir, p: float | None = None, confidence: float | None = None,
                                 pairs=None, write: bool = True, *, rule: str = "parsimony",
                                 design: str | None = None, ellipse_probability: float | None = None,
-                                n_boot: int = 200, level: float = BOOTSTRAP_LEVEL) -> dict[str, pd.DataFrame]:
+                                n_boot: int = 200, level: float = BOOTSTRAP_LEVEL,
+                                progress=None) -> dict[str, pd.DataFrame]:
     """Campaign statistics of ``out_dir``; returns and (by default) writes the four tables.
 
     Parameters
@@ -1017,6 +1018,9 @@ def compute_campaign_statistics(out_dir, p: float | None = None, confidence: flo
         Bootstrap resamples for the convergence bands (0: no bands).
     level : float
         Two-sided level of the bootstrap bands.
+    progress : callable, optional
+        ``progress(done, total)`` after each of the :data:`STAT_STEPS` steps (read, fits and
+        bounds, ellipses, envelopes, sensitivity, convergence, write); it reads nothing.
 
     Returns
     -------
@@ -1029,14 +1033,23 @@ def compute_campaign_statistics(out_dir, p: float | None = None, confidence: flo
     with blas_threads(1):  # Spearman and bootstrap products: bits independent of the threads
         return _compute_campaign_statistics(out_dir, p, confidence, pairs, write, rule=rule,
                                             design=design, ellipse_probability=ellipse_probability,
-                                            n_boot=n_boot, level=level)
+                                            n_boot=n_boot, level=level, progress=progress)
+
+
+#: the steps reported to ``compute_campaign_statistics(progress=...)``
+STAT_STEPS = ("read", "fits", "ellipses", "envelopes", "sensitivity", "convergence", "write")
 
 
 def _compute_campaign_statistics(out_dir, p: float | None = None, confidence: float | None = None,
                                  pairs=None, write: bool = True, *, rule: str = "parsimony",
                                  design: str | None = None, ellipse_probability: float | None = None,
-                                 n_boot: int = 200, level: float = BOOTSTRAP_LEVEL) -> dict[str, pd.DataFrame]:
+                                 n_boot: int = 200, level: float = BOOTSTRAP_LEVEL,
+                                 progress=None) -> dict[str, pd.DataFrame]:
     from mcloads.campaign.store import CampaignStore, write_table
+
+    def step(name: str) -> None:
+        if progress is not None:
+            progress(STAT_STEPS.index(name) + 1, len(STAT_STEPS))
 
     out_dir = Path(out_dir)
     store = CampaignStore(out_dir)
@@ -1088,6 +1101,7 @@ def _compute_campaign_statistics(out_dir, p: float | None = None, confidence: fl
                 and isinstance(units_ext.get(name), str):
             info["unit"][j] = units_ext[name]
 
+    step("read")
     warn = _ItemWarnings(n_items)
     warn.general = general
     fold = None
@@ -1101,15 +1115,19 @@ def _compute_campaign_statistics(out_dir, p: float | None = None, confidence: fl
     else:
         stats_df = pd.DataFrame(columns=statistics_columns())
     stats_df = stats_df[statistics_columns()]
+    step("fits")
 
     if pairs is None:
         raw_pairs = scfg.get("pairs") or []
         pairs = [tuple(pr) for pr in raw_pairs] if raw_pairs else _auto_pairs(items)
     index = {n: j for j, n in enumerate(items)}
     ell_df = _ellipse_table([tuple(pr) for pr in pairs], index, X, info, p_ell, general)
+    step("ellipses")
     env_df = _envelope_table(stats_df, meta_items, general)  # time-consistent envelopes
+    step("envelopes")
     sens_df, _ = _sensitivity_table(out_dir, items, case_ids, X, general) if n_items else \
         (pd.DataFrame(columns=SENSITIVITY_COLUMNS), {})
+    step("sensitivity")
     seed = rec.get("seed")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) if seed is not None else 0, _SEED_TAG]))
     if seed is None:
@@ -1117,6 +1135,7 @@ def _compute_campaign_statistics(out_dir, p: float | None = None, confidence: fl
     conv_df = _convergence_table(items, info, X, p, c, rng, n_boot, level,
                                  _design_items(items, meta_items, stats_df), stats_df) if n_items else \
         _convergence_table([], info, {s: np.empty((0, 0)) for s in SIDES}, p, c, None, 0, level)
+    step("convergence")
 
     common = {"probability": p, "confidence": c, "n_cases": int(len(case_ids)),
               "case_id_range": [int(case_ids.min()), int(case_ids.max())] if len(case_ids) else [],
@@ -1168,6 +1187,7 @@ def _compute_campaign_statistics(out_dir, p: float | None = None, confidence: fl
                      "direction": "theta from the pitch axis toward yaw: peak of pitch cos(theta) + yaw sin(theta)",
                      "support": "design_max of BASE:dirDDD (raised to the observed max where lower)",
                      "point": "vertex of the design envelope maximising u(theta) . v (x = pitch, y = yaw)"})
+    step("write")
     return out
 
 

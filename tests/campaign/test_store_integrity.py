@@ -208,7 +208,8 @@ def test_full_disk_in_stats_is_one_message_and_keeps_the_old_file(reference_dir,
     code = cli.main(["stats", str(d)])
     err = capsys.readouterr().err
     assert code == 2
-    lines = err.strip().splitlines()
+    lines = [line for line in err.strip().splitlines()  # but the progress of its phase
+             if not line.startswith("mcloads: statistics ")]
     assert len(lines) == 1 and "Traceback" not in err
     assert "No space left on device [errno 28]" in err and ".parquet" in err
     assert "is unchanged" in err
@@ -233,7 +234,9 @@ def test_full_disk_in_report_is_one_message_and_keeps_the_old_report(reference_d
     code = cli.main(["report", str(d), "--html"])
     err = capsys.readouterr().err
     assert code == 2
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    progress = [line for line in err.splitlines() if line.startswith("mcloads: HTML report")]
+    assert progress == ["mcloads: HTML report ..."]  # the phase it failed in (stderr progress)
+    assert len(err.strip().splitlines()) == 1 + len(progress) and "Traceback" not in err
     assert f"{d / 'report.html'}: expected space" in err and "No space left" in err
     assert (d / "report.html").read_text() == "the previous complete report"
     assert not list(d.glob(".report.html*"))
