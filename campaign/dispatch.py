@@ -2,7 +2,9 @@
 
 Cases are grouped in batches of consecutive case ids; each batch is one task, running the
 module-level :func:`run_batch` on a *context* (the built models and validated inputs) that
-is scattered to every worker once, never shipped with each task. Results come back to the
+is sent once, as a task of its own that the workers fetch from each other, never shipped
+with each task (the scheduler keeps that task, so replacement workers rebuild it when every
+worker holding it is lost: :func:`_submit_context`). Results come back to the
 client process, which alone writes the campaign directory (each batch atomically), so
 workers need no shared filesystem.
 
@@ -134,6 +136,30 @@ class SchedulerLostError(SchedulerError):
     the network failed), or a batch lost its worker more often than ``[run] retries``
     allows. Every batch handed over before is written and kept; running the same command
     again resumes."""
+
+
+def _context_value(context):
+    """The task that holds the batch context on the cluster (its result is the context)."""
+    return context
+
+
+def _submit_context(client, context, run: str, retries: int):
+    """The batch context as a task of its own, computed once on a worker and fetched from
+    there by the others (not scattered: scattered data is lost with its workers, while the
+    scheduler keeps this task's definition and computes it again on a replacement worker
+    when every worker holding it is gone). Returns once a worker holds it."""
+    import warnings
+
+    from distributed import wait
+
+    with warnings.catch_warnings():  # "large object in task graph": once, on purpose
+        warnings.simplefilter("ignore", UserWarning)
+        ctx = client.submit(_context_value, context, key=f"mcloads-context-{run}",
+                            pure=False, retries=retries)
+    wait(ctx)
+    if ctx.status == "error":
+        ctx.result()  # raise the worker's error here (e.g. the context does not unpickle)
+    return ctx
 
 
 def _is_connection_loss(exc: BaseException, client) -> bool:
@@ -310,14 +336,14 @@ class Dispatcher:
             where = self.scheduler or "the local cluster"
             written = 0
             try:
+                run = uuid.uuid4().hex[:8]  # two campaigns may share a scheduler
                 try:
-                    ctx = client.scatter(context, broadcast=True, hash=False)
+                    ctx = _submit_context(client, context, run, self.retries)
                 except Exception as exc:
                     if _is_connection_loss(exc, client):
                         raise self._lost(where, exc, 0, len(batches)) from None
                     raise
                 on_start()
-                run = uuid.uuid4().hex[:8]  # two campaigns may share a scheduler
                 ids_of = dict(batches)
                 lost = {b: 0 for b in ids_of}  # resubmissions after KilledWorker
 

@@ -395,3 +395,26 @@ def test_scheduler_killed_mid_run_then_resume_is_identical(inproc_cluster, small
     summary = run_campaign(small_cfg(), out, workers=0, progress_stream=null_stream)
     assert summary.done == 24 and summary.resumed_cases == 8 * len(kept)
     same_results(reference_dir, out)
+
+
+def test_all_workers_lost_at_once_with_replacements_arriving(inproc_cluster):
+    """Every worker leaves after the first batch and a new one arrives: the batch context
+    (built once on the client) is rebuilt on the newcomer from the scheduler's copy, and
+    every batch is done (issue 18: the scattered models were lost with their workers)."""
+    from mcloads.campaign.dispatch import Dispatcher
+
+    got = []
+
+    def on_result(out):
+        got.append(out.batch)
+        if len(got) == 1:  # all workers at once, then a replacement
+            inproc_cluster.scale(0)
+            deadline = time.monotonic() + 20
+            while inproc_cluster.scheduler_info["workers"] and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert not inproc_cluster.scheduler_info["workers"], "workers did not leave"
+            inproc_cluster.scale(1)
+
+    d = Dispatcher(scheduler=inproc_cluster.scheduler_address, retries=2)
+    d.run(_SleepContext(), [(b, [b]) for b in range(6)], on_result)
+    assert sorted(got) == list(range(6))  # (scattered models: "already forgotten")
