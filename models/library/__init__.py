@@ -20,7 +20,7 @@ from ..modal_model import ModalModel
 from ..vehicle import Vehicle, VehicleInfo, file_digest, read_vehicle
 
 _HERE = Path(__file__).resolve().parent
-_CACHE: dict = {}  # resolved vehicle.toml -> Vehicle (re-read when the digest changes)
+_CACHE: dict = {}  # resolved vehicle.toml -> (Vehicle, file stamps); re-read on a new digest
 _LOCK = threading.Lock()
 
 
@@ -54,22 +54,39 @@ def get_vehicle(name_or_path) -> Vehicle:
     """The :class:`~mcloads.models.vehicle.Vehicle` of a library name or a path.
 
     Cached per resolved path and digest: a vehicle whose files changed on disk is read
-    again; an unchanged one keeps its cached models.
+    again; an unchanged one keeps its cached models. Its files are hashed again only when
+    their size or modification time changed (every call of a validation pass asks).
     """
     path, source = _resolve(name_or_path)
     key = (path.resolve(), source)
     with _LOCK:
-        cached = _CACHE.get(key)
+        cached, stamp = _CACHE.get(key, (None, None))
     if cached is not None:
         try:
-            if file_digest(cached.files, cached.path.parent) == cached.digest:
+            now = _stamp(cached.files)
+            if now == stamp or file_digest(cached.files, cached.path.parent) == cached.digest:
+                with _LOCK:
+                    _CACHE[key] = (cached, now)
                 return cached
         except OSError:
             pass
     vehicle = read_vehicle(path, source=source)
+    try:
+        stamp = _stamp(vehicle.files)
+    except OSError:
+        stamp = None
     with _LOCK:
-        _CACHE[key] = vehicle
+        _CACHE[key] = (vehicle, stamp)
     return vehicle
+
+
+def _stamp(paths) -> tuple:
+    """(size, modification time [ns], inode) of each file: unchanged files keep theirs."""
+    out = []
+    for p in paths:
+        st = os.stat(p)
+        out.append((st.st_size, st.st_mtime_ns, st.st_ino))
+    return tuple(out)
 
 
 def vehicle_info(name_or_path) -> VehicleInfo:
