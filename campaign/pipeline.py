@@ -309,18 +309,25 @@ class LiftoffContext(ContextOutputs):
         cols = {"t": t}
         for k, e in enumerate(self.spec.engines):
             cols[f"thrust:{e.name}"] = _engine_thrust(self.spec, forcing, e)
-        if "launcher_force" in hist:  # the launcher's force only: not an engine's thrust
-            from mcloads.inputs.forcing import engine_axial_force  # applied at the same DOF
-
-            node = vehicle_info(self.cfg.model.vehicle).launcher_node
-            for e in self.spec.engines:
-                if str(e.node) == str(node):
-                    hist["launcher_force"] = hist["launcher_force"] - engine_axial_force(
-                        e, forcing.t, forcing.parameters).reshape(-1)
         cols.update(hist)
         ext = pd.concat(frames, ignore_index=True).sort_values(["case_id", "item"],
                                                                kind="mergesort")
         return pd.DataFrame(cols), ext.reset_index(drop=True), events
+
+    def _mechanism_force(self, f_ax, forcing) -> np.ndarray | float:
+        """The release mechanism's force at the launcher DOF of a one-case batch: the applied
+        force there less the axial thrust of any engine acting at the same DOF."""
+        from mcloads.inputs.forcing import engine_axial_force
+
+        dof = self.axial.contact.dof
+        launcher = [j for j, d in enumerate(f_ax.dofs) if d == dof]
+        if not launcher:
+            return 0.0
+        force = f_ax.values[0, launcher[0]]
+        for e in self.spec.engines:
+            if self.axial.pad.dof_index(e.node, "x") == dof:
+                force = force - engine_axial_force(e, forcing.t, forcing.parameters)[0]
+        return force
 
     def _inject_failures(self, good, forcing, failures):
         bad = [c for c in good if c in self.fail_cases]
@@ -371,9 +378,8 @@ class LiftoffContext(ContextOutputs):
             timings["interfaces"] = timings.get("interfaces", 0.0) + time.perf_counter() - t2
             t1 += time.perf_counter() - t2  # not counted twice in "recovery"
         if histories is not None:  # spring (clamp) + kept holddown + other mechanism forces
-            launcher = [j for j, d in enumerate(f_ax.dofs) if d == ax.contact.dof]
-            mechanism = f_ax.values[0, launcher[0]] if launcher else 0.0
-            histories["launcher_force"] = res_ax.contact_force[0] + mechanism
+            histories["launcher_force"] = res_ax.contact_force[0] + self._mechanism_force(
+                f_ax, forcing)
         timings["recovery"] += time.perf_counter() - t1
         events = self._events(case_ids, forcing, res_ax)
         return frames, events
