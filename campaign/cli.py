@@ -164,19 +164,17 @@ def main(argv: list[str] | None = None) -> int:
 
 def _vehicle_arg(name: str) -> str:
     """A library name as given; a path made absolute (a folder: its vehicle.toml)."""
-    from mcloads.models.library import is_vehicle_path, list_vehicles
+    from mcloads.models.library import is_vehicle_path, list_vehicles, vehicle_file
 
     if name in list_vehicles():
         return name
-    path = Path(name).expanduser()
-    if path.is_dir():
-        path = path / "vehicle.toml"
+    path = vehicle_file(name)
     if not is_vehicle_path(name) and not path.exists():
         raise InputError("vehicle", "a library vehicle (one of " + ", ".join(
             map(repr, list_vehicles())) + ") or the path of a vehicle.toml", name)
     if not path.is_file():
         raise InputError(str(path), "an existing vehicle.toml", None, detail="file not found")
-    return str(path.resolve())
+    return str(path)
 
 
 def _cmd_model(args, parser) -> int:

@@ -694,7 +694,7 @@ def _vehicle(t: Table, default: str, base_dir) -> tuple[str, bool]:
     folder) relative to the campaign file's folder. Returns the library name or the
     resolved absolute path, and whether it is usable; every problem of a vehicle file is
     reported here (file, row/key), once."""
-    from mcloads.models.library import get_vehicle, is_vehicle_path, list_vehicles
+    from mcloads.models.library import get_vehicle, is_vehicle_path, list_vehicles, vehicle_file
 
     value = t.string("vehicle", default)
     if not isinstance(value, str):
@@ -706,12 +706,7 @@ def _vehicle(t: Table, default: str, base_dir) -> tuple[str, bool]:
                                   + ", ".join(map(repr, list_vehicles())) + ") or the path of "
                                   "a vehicle.toml (docs/vehicle.md)", value))
         return value, False
-    path = Path(value).expanduser()
-    if not path.is_absolute():
-        path = Path(base_dir) / path
-    if path.is_dir():
-        path = path / "vehicle.toml"
-    path = path.resolve()
+    path = vehicle_file(value, base_dir)
     if not path.is_file():
         t.problems.add(InputError(t.key_where("vehicle"), "the path of an existing vehicle.toml "
                                   "(relative to the campaign file's folder)", value,

@@ -40,11 +40,22 @@ def is_vehicle_path(s) -> bool:
     return s.endswith(".toml") or any(c in s for c in seps)
 
 
+def vehicle_file(path, base_dir=None) -> Path:
+    """The absolute path of the ``vehicle.toml`` that ``path`` names: ``~`` expanded, a
+    relative path taken from ``base_dir`` (default: the working folder), a folder meaning
+    its ``vehicle.toml``. Not checked for existence."""
+    path = Path(path).expanduser()
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    if path.is_dir():
+        path = path / "vehicle.toml"
+    return path.resolve()
+
+
 def _resolve(name_or_path) -> tuple[Path, str | None]:
     """(vehicle.toml path, library source label or None)."""
     if is_vehicle_path(name_or_path):
-        path = Path(name_or_path)
-        return (path / "vehicle.toml" if path.is_dir() else path), None
+        return vehicle_file(name_or_path), None
     if name_or_path not in list_vehicles():
         raise InputError("vehicle library: name", f"one of {list_vehicles()}", name_or_path)
     return _HERE / name_or_path / "vehicle.toml", f"library:{name_or_path}"
@@ -123,4 +134,4 @@ def load_vehicle(name_or_path, axis: str = "lateral", condition: str = "pad", n_
     return model.with_damping(damping)
 
 
-__all__ = ["get_vehicle", "is_vehicle_path", "list_vehicles", "load_vehicle", "vehicle_info"]
+__all__ = ["vehicle_file", "get_vehicle", "is_vehicle_path", "list_vehicles", "load_vehicle", "vehicle_info"]
