@@ -7,7 +7,9 @@ split for a short remainder) and figures (raster at 120 dpi, scaled to the text 
 Layout runs first, so the contents on page 1 carry page numbers. Every string is drawn
 literally (``parse_math=False``: a ``$`` in a campaign or engine name is not mathtext).
 The PDF is written to a temporary file in the same folder and renamed, so a failed build
-never leaves a partial ``report.pdf``.
+never leaves a partial ``report.pdf``. Before the rename an outline (bookmarks: one per
+section, subsections as children, each opening at its heading) is appended to the file as
+an incremental update (:mod:`.pdfoutline`); a file not laid out as expected keeps no outline.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 from .atomic import replace_atomically
 from .document import Document, Fig, Para, Table
 from .figures import HTML_DPI, Figure, FigureCanvasAgg, matplotlib
+from .pdfoutline import OutlineEntry, add_outline
 
 PAGE_W, PAGE_H = 8.5, 11.0
 MARGIN_X, MARGIN_TOP, MARGIN_BOTTOM = 0.7, 0.7, 0.75
@@ -245,7 +248,9 @@ def _figure(lay: _Layout, f: Fig):
     lay.y += 0.15
 
 
-def _layout(doc: Document) -> tuple[list[list], dict]:
+def _layout(doc: Document, anchors: list | None = None) -> tuple[list[list], dict]:
+    """``(pages, {sid: page})``; ``anchors`` (a list), when given, gets one
+    ``(section, page, baseline y [in from the top])`` per section heading, in order."""
     lay = _Layout()
     # page 1: title, subtitle, contents (page numbers filled in at draw time)
     lay.lines(_wrap(doc.title, FONT["h1"]), FONT["h1"], weight="bold")
@@ -274,6 +279,8 @@ def _layout(doc: Document) -> tuple[list[list], dict]:
             lay.need(_lh(size) * 3)
         lay.y += 0.1
         lay.lines([f"{s.number}  {s.title}"], size, weight="bold", color="#112233")
+        if anchors is not None:
+            anchors.append((s, len(lay.pages), lay.y))
         if s.level == 1:
             lay.rect(MARGIN_X, lay.y + 0.05, TEXT_W, 0.015, "#223344")
         lay.y += 0.14
@@ -314,8 +321,25 @@ def render_pdf(doc: Document, path: Path) -> int:
     On any error the temporary file is removed and ``path`` is left as it was (absent or
     the previous report), never a partial PDF.
     """
-    pages, _ = _layout(doc)
-    return replace_atomically(path, lambda tmp: _write_pages(doc, pages, tmp))
+    anchors: list = []
+    pages, _ = _layout(doc, anchors)
+    outline = _outline_entries(anchors)
+
+    def write(tmp: Path) -> int:
+        n = _write_pages(doc, pages, tmp)
+        add_outline(tmp, outline, n)         # False (no outline) on an unexpected file
+        return n
+    return replace_atomically(path, write)
+
+
+def _outline_entries(anchors: list) -> list[OutlineEntry]:
+    """The bookmarks: "number title" per heading, the view opening a line above it."""
+    out = []
+    for s, page, y in anchors:
+        size = FONT["h1"] - 1 if s.level == 1 else FONT["h2"]
+        top = 72 * (PAGE_H - max(y - 1.5 * _lh(size), 0.0))
+        out.append(OutlineEntry(f"{s.number} {s.title}", s.level, page, round(top, 2)))
+    return out
 
 
 def _write_pages(doc: Document, pages: list, path: Path) -> int:

@@ -100,6 +100,16 @@ def pdfinfo() -> str:
     return _tool(["pdfinfo"], "poppler-utils")
 
 
+@pytest.fixture(scope="session")
+def pdftohtml() -> str:
+    return _tool(["pdftohtml"], "poppler-utils")
+
+
+@pytest.fixture(scope="session")
+def pdftotext() -> str:
+    return _tool(["pdftotext"], "poppler-utils")
+
+
 def _run_example(name: str, out: Path, combination: bool = False) -> Path:
     """A small (6-case) run of an embedded example campaign plus its statistics."""
     import io
