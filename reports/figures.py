@@ -22,7 +22,7 @@ import pandas as pd  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
-from matplotlib.ticker import FuncFormatter, MaxNLocator  # noqa: E402
+from matplotlib.ticker import FuncFormatter, MaxNLocator, NullFormatter  # noqa: E402
 
 from .fmt import num, quantity_label, unit_label  # noqa: E402
 
@@ -65,9 +65,46 @@ def legend(ax, *args, **kw):
 
 
 def _axes_formatter(ax, axis="y"):
-    """4 significant digits with thousands separators on a value axis."""
-    f = FuncFormatter(lambda v, _p: num(v))
-    (ax.yaxis if axis == "y" else ax.xaxis).set_major_formatter(f)
+    """4 significant digits with thousands separators on a value axis, trailing zeros
+    dropped (:func:`tick_num`: 500 next to 1,000, never 500.0)."""
+    (ax.yaxis if axis == "y" else ax.xaxis).set_major_formatter(FuncFormatter(tick_num))
+
+
+def _prob_tick(v, _pos=None) -> str:
+    """A probability tick on a log axis as plain text (the report draws text with
+    mathtext off, so matplotlib's 10^k labels would show as markup): 1, 0.1, 0.001, 1e-4."""
+    if not np.isfinite(v) or v <= 0:
+        return ""
+    return tick_num(v) if v >= 1e-3 else f"1e{int(round(np.log10(v)))}"
+
+
+def _wrap_title(title: str, width: int, lines: int = 2) -> str:
+    """A title on at most ``lines`` lines of about ``width`` characters (broken at spaces;
+    the end of a longer one replaced by an ellipsis), so it never runs off the figure."""
+    import textwrap
+
+    out = textwrap.wrap(str(title), width, break_long_words=True) or [""]
+    if len(out) > lines:
+        out = out[:lines]
+        out[-1] = out[-1][:max(width - 1, 1)].rstrip() + "…"
+    return "\n".join(out)
+
+
+def _legend_below(fig, axes, ncol: int, fontsize: float | None = None):
+    """One legend for ``axes`` (their labelled artists, first label kept), below the axes,
+    outside the data (constrained layout makes room); None without labelled artists."""
+    handles, labels, seen = [], [], set()
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in seen:
+                seen.add(lab)
+                handles.append(h)
+                labels.append(lab)
+    if not handles:
+        return None
+    kw = {"fontsize": fontsize} if fontsize else {}
+    return fig.legend(handles, labels, loc="outside lower center", frameon=False,
+                      ncol=min(ncol, len(handles)), **kw)
 
 
 def render(fig: Figure, html: bool, pdf: bool):
@@ -148,9 +185,17 @@ def mode_shapes(models, elements, n_modes: int = 4) -> Figure | None:
     ncol = 2
     nrow = int(np.ceil(len(models) / ncol))
     with matplotlib.rc_context(STYLE):
-        fig = new_figure(7.2, 2.7 * nrow)
-        axs = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
-        for ax, m in zip(axs, models):
+        # under each panel a row for its legend: normalised shapes fill the axes, so a
+        # legend inside would cover them
+        fig = new_figure(7.2, 3.1 * nrow)
+        gs = fig.add_gridspec(2 * nrow, ncol, height_ratios=[1.0, 0.17] * nrow)
+        axs = np.array([fig.add_subplot(gs[2 * (k // ncol), k % ncol])
+                        for k in range(nrow * ncol)])
+        laxs = [fig.add_subplot(gs[2 * (k // ncol) + 1, k % ncol])
+                for k in range(nrow * ncol)]
+        for lax in laxs:
+            lax.set_axis_off()
+        for ax, lax, m in zip(axs, laxs, models):
             modes = m.modes
             rigid = modes.get("rigid", pd.Series(False, index=modes.index)).astype(bool)
             slosh = modes.get("description", pd.Series("", index=modes.index)).astype(
@@ -192,8 +237,11 @@ def mode_shapes(models, elements, n_modes: int = 4) -> Figure | None:
             ax.set_xlabel(STATION_LABEL)
             ax.set_ylabel("φ / max |φ| [-]")
             ax.set_ylim(-1.15, 1.15)
-            legend(ax, loc="best", frameon=False, fontsize=6.5)
-        for ax in axs[len(models):]:
+            handles, labels = ax.get_legend_handles_labels()
+            if handles:
+                lax.legend(handles, labels, loc="upper center", frameon=False,
+                           fontsize=6.5, ncol=2)
+        for ax in list(axs[len(models):]) + laxs[len(models):]:
             ax.set_visible(False)
     return fig
 
@@ -255,6 +303,9 @@ def _ckey(v) -> str:
         return str(v)
 
 
+MAX_CHOICE_LABELS = 6    # a choice panel with more values labels only a few of them
+
+
 def input_histograms(manifest: pd.DataFrame, units: dict, declared: dict | None = None,
                      ncol: int = 5) -> Figure | None:
     """Small multiples of the sampled inputs, over their declared distribution.
@@ -269,21 +320,29 @@ def input_histograms(manifest: pd.DataFrame, units: dict, declared: dict | None 
     declared = declared or {}
     nrow = int(np.ceil(len(cols) / ncol))
     row_h = 1.6
+
+    def is_choice(c):
+        d = declared.get(c) if isinstance(declared.get(c), dict) else {}
+        x = manifest[c]
+        return d.get("kind") == "choice" or not pd.api.types.is_numeric_dtype(x) \
+            or pd.api.types.is_bool_dtype(x)
+
+    # a bar chart of choices in the last row has slanted tick labels under it: more room
+    bottom = 0.42 + (0.3 if any(is_choice(c) for c in cols[(nrow - 1) * ncol:]) else 0.0)
     with matplotlib.rc_context({**STYLE, "font.size": 6.5, "axes.titlesize": 6,
                                 "axes.labelsize": 6.2, "xtick.labelsize": 5.8,
                                 "ytick.labelsize": 5.8}):
-        h = row_h * nrow + 0.3
+        h = row_h * nrow + 0.3 + bottom - 0.42
         fig = new_figure(7.6, h, layout=None)
         axs = fig.subplots(nrow, ncol, squeeze=False).ravel()
-        fig.subplots_adjust(left=0.055, right=0.99, top=1 - 0.34 / h, bottom=0.42 / h,
+        fig.subplots_adjust(left=0.055, right=0.99, top=1 - 0.34 / h, bottom=bottom / h,
                             wspace=0.42, hspace=1.25)
         for ax, c in zip(axs, cols):
             x = manifest[c]
             d = declared.get(c) if isinstance(declared.get(c), dict) else {}
             kind = d.get("kind")
             unit = units.get(c, "")
-            if kind != "choice" and pd.api.types.is_numeric_dtype(x) \
-                    and not pd.api.types.is_bool_dtype(x):
+            if not is_choice(c):
                 v = x.to_numpy(float)
                 v = v[np.isfinite(v)]
                 dx = np.asarray(d.get("x", []), float) if kind == "continuous" else None
@@ -318,15 +377,18 @@ def input_histograms(manifest: pd.DataFrame, units: dict, declared: dict | None 
                 for a in d.get("choices", []):
                     labels.setdefault(_ckey(a), str(a))
                 ax.bar(range(len(order)), [int(cnt.get(kk, 0)) for kk in order], color="C1")
+                many = len(order) > MAX_CHOICE_LABELS
                 if probs:
                     n = int(x.notna().sum())
                     ax.plot([i for i, kk in enumerate(order) if kk in probs],
                             [n * float(probs[kk]) for kk in order if kk in probs], "D",
-                            color="k", ms=3, ls="none")
-                ax.set_xticks(range(len(order)), [_short(labels.get(kk, kk), 10)
-                                                  for kk in order],
+                            color="k", ms=1.5 if many else 3, ls="none")
+                # many choices (a list of soundings): a few labelled, so none overlap
+                at = (np.unique(np.linspace(0, len(order) - 1, 3).round().astype(int))
+                      if many else np.arange(len(order)))
+                ax.set_xticks(at, [_short(labels.get(order[i], order[i]), 10) for i in at],
                               rotation=30, ha="right")
-                ax.set_xlabel("choice")
+                ax.set_xlabel(f"choice ({len(order)} values)" if many else "choice")
             if len(ax.get_yticks()):
                 ax.yaxis.set_major_locator(MaxNLocator(4, integer=True))
             ax.set_title(wrap_path(short_param(c)), loc="left", fontsize=6,
@@ -627,7 +689,7 @@ def envelope(s: pd.DataFrame, quantity: str, plane: str, unit: str,
         x = env["station"].to_numpy(float)
         what = f"{len(s) - len(branch)} main-path + {len(branch)} branch items"
     with matplotlib.rc_context(STYLE):
-        fig = new_figure(7.2, 3.0)
+        fig = new_figure(7.2, 3.3)
         ax = fig.add_subplot()
         for side, sign in (("max", "+"), ("min", "−")):
             lab = (lambda txt: f"{txt} ({sign})")
@@ -651,11 +713,12 @@ def envelope(s: pd.DataFrame, quantity: str, plane: str, unit: str,
         ax.set_xlabel(STATION_LABEL)
         ax.set_ylabel(f"{quantity_label(quantity)} {unit_label(unit)}")
         ax.set_title(f"{quantity_label(quantity)}, {plane} plane: max (upper) and min "
-                     f"(lower) envelopes, {what}")
+                     f"(lower) envelopes\n{what}")
         handles, labels = ax.get_legend_handles_labels()
         labels = [lb.replace(" (+)", "") for lb in labels]
-        if handles:
-            ax.legend(handles, labels, loc="best", frameon=False, ncol=4 if len(branch) else 3)
+        if handles:      # below the axes: an envelope fills its axes, "best" covers data
+            fig.legend(handles, labels, loc="outside lower center", frameon=False,
+                       ncol=4 if len(branch) else 3)
         _axes_formatter(ax)
     return fig
 
@@ -724,7 +787,7 @@ def item_statistics(values: np.ndarray, row: pd.Series, side: str, unit: str,
     design = float(row.get(f"design_{side}", np.nan))
     u = unit_label(unit)
     with matplotlib.rc_context(STYLE):
-        fig = new_figure(7.4, 2.55)
+        fig = new_figure(7.4, 2.95)
         ax1, ax2, ax3 = fig.subplots(1, 3)
         # x in engineering steps (x 10^3k in the label) so few, short ticks fit
         ref = np.nanmax(np.abs(np.r_[v, design] if len(v) else [design, 1.0]))
@@ -777,8 +840,6 @@ def item_statistics(values: np.ndarray, row: pd.Series, side: str, unit: str,
         scale_txt = f" ×1e{e3}" if e3 else ""
         ax1.set_xlabel(f"per-case {side} {u}{scale_txt}")
         ax1.set_ylabel("cases")
-        legend(ax1, loc="best", frameon=True, framealpha=0.85, edgecolor="none",
-               fontsize=6)
         ax1.xaxis.set_major_locator(MaxNLocator(3))
         ax1.xaxis.set_major_formatter(FuncFormatter(tick_num))
         ax1.yaxis.set_major_locator(MaxNLocator(4, integer=True))
@@ -803,10 +864,10 @@ def item_statistics(values: np.ndarray, row: pd.Series, side: str, unit: str,
                 if not np.isfinite(grp["value"]).any():
                     continue
                 c = {"mean": "0.4", "normal_bound": "C3", "os_bound": "C2"}[stat]
-                ax3.plot(grp["n"], grp["value"], color=c, lw=1.0, marker=".", label=stat)
+                ax3.plot(grp["n"], grp["value"], color=c, lw=1.0, marker=".",
+                         label=f"convergence: {stat}")
                 ax3.fill_between(grp["n"], grp["lo"], grp["hi"], color=c, alpha=0.15,
                                  lw=0)
-            legend(ax3, loc="best", frameon=False, fontsize=6.5)
         else:
             ax3.text(0.5, 0.5, "convergence not available", transform=ax3.transAxes,
                      ha="center")
@@ -814,12 +875,13 @@ def item_statistics(values: np.ndarray, row: pd.Series, side: str, unit: str,
         ax3.set_ylabel(f"statistic {u}")
         ax3.set_title("convergence")
         _axes_formatter(ax3)
+        _legend_below(fig, (ax1, ax3), 4, 6.5)   # histograms and bands fill their axes
     return fig
 
 
 def ellipse(row: pd.Series, x: np.ndarray, y: np.ndarray) -> Figure:
     with matplotlib.rc_context(STYLE):
-        fig = new_figure(4.2, 3.6)
+        fig = new_figure(4.2, 3.85)
         ax = fig.add_subplot()
         ax.plot(x, y, ".", ms=3, color="C0", alpha=0.6, label=f"cases ({len(x)})")
         mean = np.array([row["mean_x"], row["mean_y"]], float)
@@ -854,7 +916,7 @@ def ellipse(row: pd.Series, x: np.ndarray, y: np.ndarray) -> Figure:
         ax.set_xlabel(f"{row['item_x']} {row['side']} {unit_label(row.get('unit_x'))}")
         ax.set_ylabel(f"{row['item_y']} {row['side']} {unit_label(row.get('unit_y'))}")
         ax.set_title(f"side: {row['side']}")
-        legend(ax, loc="best", frameon=False, fontsize=6.5)
+        _legend_below(fig, (ax,), 2, 6.5)        # the ellipse spans the axes
         _axes_formatter(ax)
         _axes_formatter(ax, "x")
         ax.xaxis.set_major_locator(MaxNLocator(4))
@@ -906,7 +968,7 @@ def design_convergence(panels, ncol: int = 3) -> Figure | None:
                 ax.fill_between(n[ok], lo[ok], hi[ok], color="C0", alpha=0.2, lw=0,
                                 label="band (lo-hi)")
             ax.plot(n, v, "-o", color="C0", ms=2.5, lw=1.0, label="design value")
-            ax.set_title(_short(title, 44), fontsize=8)
+            ax.set_title(_wrap_title(title, 36), fontsize=8)
             ax.set_xlabel("Number of cases N [-]")
             ax.set_ylabel(f"Design value {unit_label(unit)}")
             ax.yaxis.set_major_locator(MaxNLocator(5))
@@ -957,7 +1019,9 @@ def exceedance(panels, p: float, ncol: int = 2) -> Figure | None:
             if np.isfinite(design):
                 ax.axvline(design, color="C3", ls="--", lw=1.0, label="design value")
             ax.set_ylim(lo_p, 1.0)
-            ax.set_title(_short(title, 44), fontsize=8)
+            ax.yaxis.set_major_formatter(FuncFormatter(_prob_tick))
+            ax.yaxis.set_minor_formatter(NullFormatter())
+            ax.set_title(_wrap_title(title, 36), fontsize=8)
             ax.set_xlabel(f"per-case {side} {unit_label(unit)}")
             ax.set_ylabel("P[X > x]" if side == "max" else "P[X < x]")
             ax.xaxis.set_major_locator(MaxNLocator(4))
@@ -986,7 +1050,7 @@ def _envelope_axes(ax, e: pd.DataFrame, title: str):
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"Pitch component (0 deg) {unit_label(unit)}")
     ax.set_ylabel(f"Yaw component (90 deg) {unit_label(unit)}")
-    ax.set_title(_short(title, 44), fontsize=8)
+    ax.set_title(_wrap_title(title, 40), fontsize=8)
     ax.xaxis.set_major_locator(MaxNLocator(4))
     ax.yaxis.set_major_locator(MaxNLocator(5))
     _axes_formatter(ax)

@@ -53,7 +53,8 @@ def test_envelope_line_only_through_main_path():
         assert np.all(np.diff(x) >= 0)            # path order, nose first, no zig-zag
     assert len(marks) == 1 and marks[0].get_marker() == "x"
     assert set(np.asarray(marks[0].get_xdata(), float)) == {200.0, 250.0, 350.0}
-    assert "branch items" in [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    # the legend sits below the axes (a figure legend: an envelope fills its axes)
+    assert "branch items" in [t.get_text() for t in fig.legends[0].get_texts()]
     # each element end is its own point: 5 elements x 2 ends on the line
     line, branch = F.envelope_split(s, F.beam_elements(s))
     assert len(line) == 10 and len(branch) == 4
