@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -39,14 +40,42 @@ def _copy(src: Path, dst: Path) -> Path:
     return dst
 
 
-@pytest.fixture(scope="session")
-def smoke_report(smoke_dir, tmp_path_factory):
-    """``(dir, {"html": path, "pdf": path})``: the smoke campaign's full report, built once
-    for every module that only reads it (a copy: smoke_dir itself stays report-free)."""
+@dataclass
+class BuiltReport:
+    """A report built once per session: its directory, ``{"html": path, "pdf": path}``,
+    a :class:`figure_probe.FigureSnapshot` per figure it drew (in figure order) and the
+    warnings the build raised."""
+    dir: Path
+    paths: dict
+    figures: list
+    warnings: list
+
+
+def build_probed(d: Path, **kw) -> BuiltReport:
+    """``build_report(d, **kw)`` with every figure recorded (figure_probe.probing)."""
+    import warnings
+
+    from figure_probe import probing
+
     from mcloads.reports.build import build_report
 
-    d = _copy(smoke_dir, tmp_path_factory.mktemp("report") / "camp")
-    return d, build_report(d)
+    with warnings.catch_warnings(record=True) as caught, probing() as figures:
+        warnings.simplefilter("always")
+        paths = build_report(d, **kw)
+    return BuiltReport(Path(d), paths, list(figures), list(caught))
+
+
+@pytest.fixture(scope="session")
+def smoke_built(smoke_dir, tmp_path_factory) -> BuiltReport:
+    """The smoke campaign's full report (a copy: smoke_dir itself stays report-free)."""
+    return build_probed(_copy(smoke_dir, tmp_path_factory.mktemp("report") / "camp"))
+
+
+@pytest.fixture(scope="session")
+def smoke_report(smoke_built):
+    """``(dir, {"html": path, "pdf": path})``: the smoke campaign's full report, built once
+    for every module that only reads it (a copy: smoke_dir itself stays report-free)."""
+    return smoke_built.dir, smoke_built.paths
 
 
 @pytest.fixture(scope="session")
@@ -141,6 +170,18 @@ def flight_winds_dir(tmp_path_factory) -> Path:
 def ground_winds_dir(tmp_path_factory) -> Path:
     """A finished 6-case pad ground-winds campaign with statistics."""
     return _run_example("pad-ground-winds", tmp_path_factory.mktemp("gw") / "camp")
+
+
+@pytest.fixture(scope="session")
+def flight_winds_report(flight_winds_dir) -> BuiltReport:
+    """The flight-winds campaign's full report (HTML and PDF), in flight_winds_dir."""
+    return build_probed(flight_winds_dir)
+
+
+@pytest.fixture(scope="session")
+def ground_winds_report(ground_winds_dir) -> BuiltReport:
+    """The pad ground-winds campaign's full report (HTML and PDF), in ground_winds_dir."""
+    return build_probed(ground_winds_dir)
 
 
 def _rewrite_statistics(d: Path, df, table) -> None:

@@ -10,27 +10,24 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mcloads.reports.build import build_report
 
-
-def _build(d, **kw):
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        paths = build_report(d, **kw)
-    bad = [w for w in caught if issubclass(w.category, UserWarning)
+def _built(b):
+    """``(paths, html text)`` of a session report (conftest.BuiltReport); no legend or
+    other UserWarning raised while it was built."""
+    bad = [w for w in b.warnings if issubclass(w.category, UserWarning)
            or "legend" in str(w.message)]
     assert not bad, [str(w.message) for w in bad]
-    return paths, paths["html"].read_text(encoding="utf-8")
+    return b.paths, b.paths["html"].read_text(encoding="utf-8")
 
 
 @pytest.fixture(scope="module")
-def fw_built(flight_winds_dir):
-    return _build(flight_winds_dir)
+def fw_built(flight_winds_report):
+    return _built(flight_winds_report)
 
 
 @pytest.fixture(scope="module")
-def gw_built(ground_winds_dir):
-    return _build(ground_winds_dir, pdf=False)
+def gw_built(ground_winds_report):
+    return _built(ground_winds_report)
 
 
 def test_flight_winds_combination_section(fw_built, flight_winds_dir):
