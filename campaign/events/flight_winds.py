@@ -48,7 +48,7 @@ from mcloads.models.transient import solve_uncoupled
 from ..batch import extrema_frame, run_batch
 from ..contexts import ContextOutputs
 from ..event import Event, EventItems, Product
-from ..interfaces import interface_items
+from ..interfaces import interface_items, label_interface_items, selected_interfaces
 from ..items import PLANES, item_row, item_table, monitor_bases, select_outputs
 from ..store import FILES
 
@@ -77,6 +77,8 @@ class FlightModel:
     aero_mats: object         # AeroMatrices at the window midpoint
     f_unit: np.ndarray        # balanced forces per rad of alpha at the midpoint (n_f,)
     ltm_d_phi_e: np.ndarray   # (n_items, n_e) LTMD phi_e
+    res_items: tuple = ()     # interface resultants "V_X:res", "M_X:res"
+    res_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # their rows
 
 
 def build_flight_model(cfg, spec) -> FlightModel:
@@ -123,9 +125,13 @@ def build_flight_model(cfg, spec) -> FlightModel:
         n = mv.apply_coupling(am.n, model.rigid, ae.coupling) if ae.stiffness else None
         nd = mv.apply_coupling(am.ndot, model.rigid, ae.coupling) if ae.damping else None
         disc = mv.discretize_foh(model.omega, model.damping, spec.dt, n, nd)
+    res = [n for itf in selected_interfaces(cfg.model.vehicle, cfg.outputs.interfaces)
+           for n in (itf.shear, itf.moment) if n in parts]
     return FlightModel(model, forced, phi[rows], np.asarray(model.rigid), model.omega,
                        np.asarray(model.damping), tuple(names), parts, ltm_f, ltm_q, prow,
-                       c_stel, q, disc, am, f_unit, ltm_d_phi_e)
+                       c_stel, q, disc, am, f_unit, ltm_d_phi_e,
+                       tuple(f"{n}:res" for n in res),
+                       np.array([names.index(n) for n in res], dtype=int))
 
 
 @dataclass
@@ -256,17 +262,21 @@ class FlightContext(ContextOutputs):
         res = run_cases(self.spec, self.fm, soundings, factors)
         t1 = time.perf_counter()
         timings["solve"] = timings.get("solve", 0.0) + t1 - t0
-        frames, n = [], len(case_ids)
+        frames, n, planes = [], len(case_ids), {}
         for k, plane in enumerate(PLANES):
             sl = slice(k * n, (k + 1) * n)
             total = res.ps[sl] + res.man[sl]
             frames.append(extrema_frame(case_ids, [f"{m}:{plane}" for m in self.fm.load_items],
                                  _extrema(total, res.t)))
+            planes[plane] = total[:, self.fm.res_rows]
             pr = self.fm.parts_rows
             pn = [f"{m}:{plane}" for m in self.fm.parts_items]
             for part, x in (("ps", res.ps[sl][:, pr]), ("man", res.man[sl][:, pr]),
                             ("stel", res.stel[sl])):
                 frames.append(extrema_frame(case_ids, [f"{m}:{part}" for m in pn], _extrema(x, res.t)))
+        if self.fm.res_items:  # the interface resultants, pitch and yaw at the same instant
+            frames.append(extrema_frame(case_ids, list(self.fm.res_items),
+                                        _extrema(resultant(planes), res.t)))
         lags = control_lag(res.flight.aero_total, res.flight.control_total, self.spec.dt)
         events = [(int(c), "window_start", float(self.spec.t_start)) for c in case_ids]
         for k, plane in enumerate(PLANES):
@@ -307,14 +317,22 @@ class FlightContext(ContextOutputs):
                 cols[f"{m}:{plane}:ps"] = res.ps[k, r]
                 cols[f"{m}:{plane}:man"] = res.man[k, r]
                 cols[f"{m}:{plane}:stel"] = res.stel[k, j]
+        mag = resultant({p: res.ps[k][self.fm.res_rows] + res.man[k][self.fm.res_rows]
+                         for k, p in enumerate(PLANES)})
+        cols.update({m: mag[i] for i, m in enumerate(self.fm.res_items)})
         ext = pd.concat(frames, ignore_index=True).sort_values(["case_id", "item"],
                                                                kind="mergesort")
         return pd.DataFrame(cols), ext.reset_index(drop=True), events
 
 
+def resultant(planes: dict) -> np.ndarray:
+    """``sqrt(pitch^2 + yaw^2)`` of the ``{"pitch": x, "yaw": y}`` loads, step by step."""
+    return np.hypot(planes["pitch"], planes["yaw"])
+
+
 def _item_table(cfg, fm: FlightModel) -> pd.DataFrame:
-    """Item metadata: totals per plane, then the interface items' parts (interface
-    columns at their defaults)."""
+    """Item metadata: totals per plane, then the interface items' parts, then the
+    interface resultants; the interface items carry their interface and label."""
     rows = []
 
     def add(name, plane, part):
@@ -329,7 +347,19 @@ def _item_table(cfg, fm: FlightModel) -> pd.DataFrame:
         for name in fm.parts_items:
             for part in PARTS:
                 add(name, plane, part)
-    return item_table(rows)
+    for item in fm.res_items:
+        base = item.rsplit(":", 1)[0]
+        rows.append({**item_row(fm.model, base, cfg.system, axis="lateral",
+                                plane="resultant", item=item),
+                     "components": f"{base}:pitch;{base}:yaw"})
+    table = item_table(rows)
+    interfaces = selected_interfaces(cfg.model.vehicle, cfg.outputs.interfaces)
+    label_interface_items(table, interfaces)
+    for itf in interfaces:  # the resultants' labels say what they are
+        for base, what in ((itf.shear, "shear"), (itf.moment, "moment")):
+            table.loc[table["item"] == f"{base}:res", "label"] = (
+                f"{itf.label} resultant {what} (pitch/yaw magnitude at the same instant)")
+    return table
 
 
 def build_context(cfg, fail_cases=()) -> FlightContext:
@@ -415,7 +445,8 @@ def event_items(vehicle: str, interfaces=None) -> EventItems:
     def expand(sel, recovery):
         out = [f"{n}:{p}" for p in PLANES for n in names if ("lat", n) in sel]
         return out + [f"{n}:{p}:{part}" for p in PLANES for n in names
-                      if ("lat", n) in sel and n in itf for part in PARTS]
+                      if ("lat", n) in sel and n in itf for part in PARTS] \
+            + [f"{n}:res" for n in names if ("lat", n) in sel and n in itf]
 
     pattern = ("shear and moment items of the lateral flight model with the plane "
                "(e.g. 'M_21-22_at21:pitch', 'V_21-22_at21:yaw')")

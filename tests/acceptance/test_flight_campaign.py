@@ -66,6 +66,32 @@ def ctx():
     return build_context(load_config(str(EXAMPLE)))
 
 
+def test_interface_resultants_are_time_consistent(campaign, ctx):
+    """M_X:res / V_X:res are |(pitch, yaw)| at the same instant: from a case's rebuilt
+    histories exactly, and between the per-plane peaks and their root-sum-square."""
+    _, out, _ = campaign
+    items = pd.read_parquet(out / "items.parquet").set_index("item")
+    assert items.loc["M_21-22_at21:res", "interface"] == "atlas_centaur"
+    assert items.loc["V_12-13_at12:res", "interface"] == "centaur_surveyor"
+    assert items.loc["M_21-22_at21:yaw", "label"] == "Atlas/Centaur Sta 412 yaw moment"
+    from mcloads.campaign.store import CampaignStore
+
+    ext = CampaignStore(out).read_extrema()
+    ext = ext.set_index(["case_id", "item"])
+    for base in ("M_21-22_at21", "V_21-22_at21", "M_12-13_at12"):
+        for case in range(6):
+            peak = {pl: max(abs(ext.loc[(case, f"{base}:{pl}"), "max"]),
+                            abs(ext.loc[(case, f"{base}:{pl}"), "min"])) for pl in ("pitch", "yaw")}
+            res = ext.loc[(case, f"{base}:res"), "max"]
+            assert max(peak.values()) <= res * (1 + 1e-12)          # |M(t)| >= each plane
+            assert res <= np.hypot(peak["pitch"], peak["yaw"]) * (1 + 1e-12)
+    hist, hext, _ = ctx.run_case_histories(3)
+    m = np.hypot(hist["M_21-22_at21:pitch"], hist["M_21-22_at21:yaw"]).to_numpy()
+    np.testing.assert_array_equal(hist["M_21-22_at21:res"].to_numpy(), m)
+    row = hext[hext["item"] == "M_21-22_at21:res"].iloc[0]
+    assert row["max"] == m.max() and row["t_max"] == hist["t"].to_numpy()[np.argmax(m)]
+
+
 @pytest.fixture(scope="module")
 def wind_set(ctx):
     return findings(ctx, list(range(10)))
