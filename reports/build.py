@@ -177,7 +177,8 @@ def _illus_note(data: CampaignData, items: pd.DataFrame) -> str:
     if not axes:
         return ""
     return (f" Items of the {' and '.join(axes)} axis come from an ILLUSTRATIVE model "
-            "(not from the report, not validated; see Section 1).")
+            "(not from the report, not validated; see Section 'Provenance', unvalidated "
+            "inputs).")
 
 
 def _top(summary: pd.DataFrame, q: str, n: int) -> pd.DataFrame:
@@ -215,11 +216,8 @@ def _time_origin(data: CampaignData) -> str:
 
 # -- sections -------------------------------------------------------------------------------
 def _provenance(doc, data: CampaignData, summary):
-    sec = doc.section("provenance", "Title and provenance")
+    sec = doc.section("provenance", "Provenance")
     rec = data.record
-    if data.smoke:
-        sec.blocks.append(Para("SMOKE RUN — reduced cases and settings; not for design use",
-                               "banner"))
     done = data.case_ids_done()
     failed = 0 if data.failures is None else int(data.failures["case_id"].nunique())
     st = data.statistics_meta
@@ -718,7 +716,7 @@ def _governing_section(doc, data: CampaignData, summary, gov, html, pdf):
     has_itf = bool(I.interface_names(I.distinct(summary)))
     sec.blocks.append(Para(("The interface items first (axial force P, resultant shear "
                             "and moment and PEQ of each interface, on the governing side; "
-                            "all interface items are in Section 2), then the internal "
+                            "all interface items are in Section 1), then the internal "
                             "items: "
                             if has_itf else "")
                            + f"top {GOVERNING_PER_Q} items per quantity by {basis}, "
@@ -761,7 +759,11 @@ def _governing_section(doc, data: CampaignData, summary, gov, html, pdf):
                    "governing side, design flags).", cols, rows, align, widths=widths,
               flagged=flagged)
     _events_table(doc, sec, data)
+
+
+def _governing_histories(doc, data: CampaignData, summary, html, pdf):
     sec = doc.subsection("governing-histories", "Time histories of governing cases")
+    steady = data.steady_state()
     plotted = _governing(summary, PLOTTED_PER_Q, headline=True)
     for r in plotted.itertuples():
         row = plotted.loc[r.Index]
@@ -890,6 +892,10 @@ def _extrema_section(doc, data: CampaignData, summary, html, pdf):
                    "Case", "t min [s]"], rows, ["l"] + ["r"] * 7,
                   widths=[2.4, 1, 1.3, 0.7, 0.8, 1.3, 0.7, 0.8])
     _parts_table(doc, summary)
+
+
+def _station_envelopes(doc, data: CampaignData, summary, html, pdf):
+    doc.section("envelopes", "Envelopes along station")
     sec = doc.subsection("extrema-envelopes", "Envelopes along station")
     sec.blocks.append(Para("Lateral items: the 'total' part only (ps/dyn parts excluded). "
                            "The lines follow the main load path (the longest chain of beam "
@@ -982,6 +988,11 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
         for n_ in notes:
             sec.blocks.append(Para(n_, "note"))
 
+
+
+def _distributions(doc, data: CampaignData, summary, html, pdf):
+    if data.statistics is None:
+        return
     gov = _governing(summary, PLOTTED_PER_Q, headline=True)
     sec = doc.subsection("statistics-distributions", "Distributions of governing items")
     ext = data.extrema_for(gov["item"].tolist())
@@ -1017,7 +1028,11 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
              "mean, normal bound and OS bound with the number of cases (band: bootstrap)."
              + _illus_note(data, gov.loc[[r.Index]]), html, pdf)
 
-    _interface_convergence(doc, data, summary, html, pdf)
+
+def _bivariate_section(doc, data: CampaignData, summary, html, pdf):
+    """Section 5: the time-consistent design envelopes, then the normal-theory ellipses."""
+    doc.section("bivariate", "Bivariate design loads")
+    _envelopes_section(doc, data, summary, html, pdf)
     sec = doc.subsection("statistics-ellipses", "Load ellipses: normal-theory view of "
                                                 "per-case peaks (not time-consistent)")
     el = data.ellipses
@@ -1050,8 +1065,13 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
             "time-consistent envelope (see the time-consistent design envelopes in the "
             "interface section where envelopes.parquet exists).", "note"))
 
+
+
+def _sensitivity_section(doc, data: CampaignData, summary):
+    doc.section("sensitivity", "Sensitivity")
     sec = doc.subsection("statistics-sensitivity", "Sensitivity: top drivers")
-    sens = data.sensitivity_for(gov["item"].tolist())
+    gov = _governing(summary, PLOTTED_PER_Q, headline=True)
+    sens = data.sensitivity_for(gov["item"].tolist()) if data.statistics is not None else None
     if sens is None or not len(sens):
         sec.blocks.append(Para("sensitivity.parquet not found or empty.", "note"))
         return
@@ -1231,8 +1251,42 @@ def interface_table_rows(summary: pd.DataFrame, name: str) -> tuple[list, list[b
     return rows, flagged
 
 
-def _interfaces_section(doc, data: CampaignData, summary, html, pdf):
-    sec = doc.section("interfaces", "Interface design loads")
+def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
+    """The campaign in three lines: what ran, the design rule, the flags."""
+    rec, st = data.record, data.statistics_meta
+    done = len(data.case_ids_done())
+    failed = 0 if data.failures is None else int(data.failures["case_id"].nunique())
+    planned = rec.get("cases", data.config.get("campaign", {}).get("cases"))
+    title = data.event_label("title") or data.event
+    first = (f"{data.name}: {title} campaign on {_vehicle_text(data.config)}; "
+             f"{integer(done)} of {integer(planned)} cases done, {integer(failed)} failed; "
+             f"seed {rec.get('seed', '?')}, config {str(rec.get('config_hash', '?'))[:12]}; "
+             f"units {data.units or '?'}.")
+    p, c = _pc(data)
+    second = (f"Design values: the P = {p} / C = {c} bound of the per-case extremes, "
+              f"{_design_text(st['design']) if 'design' in st else 'design rule not recorded'}.")
+    d = I.distinct(summary)
+    n_flag = sum(I.is_flagged(r, side) for _, r in d.iterrows() for side in ("max", "min"))
+    n_warn = sum(bool(item_warnings(r)) for _, r in d.iterrows())
+    third = (("SMOKE RUN: not for design use. " if data.smoke else "")
+             + f"{integer(n_flag)} design value(s) flagged beyond 10x; {integer(n_warn)} "
+             "of " + integer(len(d)) + " distinct items carry statistics warnings "
+             "(Section 'Statistics warnings')"
+             + ("; the event's own load combination is compared with these values in "
+                "Section 'Load combination (T96 App. A)'." if data.combination is not None
+                else "."))
+    return [first, second, third]
+
+
+def _interfaces_section(doc, data: CampaignData, summary):
+    """Section 1, what a reviewer reads first: the campaign in three lines and the
+    interface design-load tables with their flags."""
+    sec = doc.section("interfaces", "Summary and interface design loads")
+    if data.smoke:
+        sec.blocks.append(Para("SMOKE RUN — reduced cases and settings; not for design use",
+                               "banner"))
+    for line in _campaign_lines(data, summary):
+        sec.blocks.append(Para(line))
     names = I.interface_names(I.distinct(summary))
     if not names:
         sec.blocks.append(Para(
@@ -1269,8 +1323,22 @@ def _interfaces_section(doc, data: CampaignData, summary, html, pdf):
             sub.blocks.append(Para(
                 "Flagged design values (shown with FLAGGED; not a plain design value, "
                 "review the item before use): " + "; ".join(flagged_rows) + ".", "warn"))
+
+
+def _interface_detail_section(doc, data: CampaignData, summary, html, pdf):
+    """Section 3: per interface, the exceedance of its headline loads; then the
+    distributions (histogram, probability plot) of the governing items, the interface
+    design values against N, and the governing cases' histories."""
+    doc.section("interface-detail", "Interface loads: exceedance, distributions, "
+                                    "convergence, histories")
+    for name in I.interface_names(I.distinct(summary)):
+        sub = doc.subsection("interface-exceedance-" + re.sub(r"[^\w-]+", "-", name),
+                             f"Exceedance at {_interface_title(summary, name)}")
         _interface_exceedance(doc, sub, data, summary, name, html, pdf)
-    _envelopes_section(doc, data, summary, html, pdf)
+    shown = I.distinct(summary)
+    _distributions(doc, data, shown, html, pdf)
+    _interface_convergence(doc, data, shown, html, pdf)
+    _governing_histories(doc, data, summary, html, pdf)
 
 
 def _interface_exceedance(doc, sec, data: CampaignData, summary, name: str, html, pdf):
@@ -1470,7 +1538,7 @@ COMBINATION_COLUMNS = [
 COMBINATION_CHUNK = 4      # stations per table
 
 
-def _combination_section(doc, data: CampaignData, html, pdf):
+def _combination_section(doc, data: CampaignData, summary, html, pdf):
     comb = data.combination
     if comb is None:
         return
@@ -1492,6 +1560,7 @@ def _combination_section(doc, data: CampaignData, html, pdf):
         return
     comb = comb.sort_values("station", kind="mergesort") if "station" in comb.columns \
         else comb
+    _combination_design_values(doc, data, summary, comb)
     cols = [c for c in COMBINATION_COLUMNS if c[0] in comb.columns]
     tab = doc.subsection("combination-table", "Combination per station")
     for k in range(0, len(comb), COMBINATION_CHUNK):
@@ -1520,6 +1589,66 @@ def _combination_section(doc, data: CampaignData, html, pdf):
          "maneuvering moment per plane (solid), the design point farthest from the origin "
          "(star, joined to the origin) and the circle |M| = M_T through it (dashed).",
          html, pdf)
+
+
+def combination_rows(comb: pd.DataFrame, summary: pd.DataFrame, ext: pd.DataFrame) -> list:
+    """Per station: the statistical design value of the total resultant moment beside the
+    T96 M_T. ``ext``: the per-case extrema of the resultant items. Each row: (station
+    row, statistics row or None, observed per-case maxima, cases above M_T)."""
+    st = summary.set_index("item")
+    out = []
+    for r in comb.itertuples():
+        res = f"{r.item}:res"
+        row = st.loc[res] if res in st.index else None
+        peaks = ext.loc[ext["item"] == res, "max"].to_numpy(float) if len(ext) else np.zeros(0)
+        out.append((r, row, peaks, int(np.sum(peaks > float(r.total_moment)))))
+    return out
+
+
+def _combination_design_values(doc, data: CampaignData, summary, comb: pd.DataFrame):
+    """Which of the two values is the design value, and why (issue: one design value per
+    load)."""
+    sub = doc.subsection("combination-design", "Design value per station: statistical "
+                                               "vs T96 M_T")
+    ext = data.extrema_for([f"{i}:res" for i in comb["item"]])
+    rows = combination_rows(comb, summary, ext if ext is not None else pd.DataFrame())
+    p, c = _pc(data)
+    cells, above = [], []
+    for r, row, peaks, n_above in rows:
+        design = _design_cell(row, "max") if row is not None else "—"
+        basis = _basis_of(row, "max") if row is not None else "—"
+        obs = num(row["max"]) if row is not None else "—"
+        case = integer(row["max_case"]) if row is not None else "—"
+        dv = _f(row["design_max"]) if row is not None else np.nan
+        ratio = num(100.0 * r.total_moment / dv) if np.isfinite(dv) and dv > 0 else "—"
+        cells.append((f"{r.item}:res", num(r.station), str(r.unit), design, basis, obs, case,
+                      num(r.total_moment), ratio, f"{integer(n_above)} of {integer(peaks.size)}"))
+        if n_above:
+            above.append(f"{r.item} ({integer(n_above)} of {integer(peaks.size)} cases, "
+                         f"largest {num(np.max(peaks))} against M_T {num(r.total_moment)})")
+    sub.blocks.append(Para(
+        f"The design value is the statistical one: the P = {p} / C = {c} bound, by the "
+        "design rule of every other load, of each case's largest total resultant bending "
+        "moment (pseudostatic plus maneuvering, pitch and yaw at the same instant: the "
+        "':res' item of Section 1). The T96 App. A total moment M_T is shown beside it for "
+        "comparison, not as a design value: it combines the maneuvering part's mean and "
+        "k(N) sigma with the static-elastic (STEL) moment held at the campaign mean, which "
+        "stands for the STEL of one launch-day wind. It therefore leaves out the "
+        "wind-to-wind dispersion of the quasi-static load that the campaign samples; the "
+        "statistical value covers it. M_T is the day-of-launch check, where the measured "
+        "wind's STEL replaces the campaign mean."))
+    doc.table(sub, "Design value (statistical, statistics.parquet) and the T96 combination "
+                   "(combination.parquet) per interface station, resultant bending moment "
+                   "(values in the unit of the Unit column; Cases above M_T: cases whose "
+                   "observed resultant exceeds M_T).",
+              ["Item", "Station [in]", "Unit", "Design value", "Basis", "Observed max",
+               "Case", "T96 M_T", "M_T / design [%]", "Cases above M_T"], cells,
+              ["l", "r", "l", "r", "l", "r", "r", "r", "r", "r"],
+              widths=[1.6, 0.7, 0.6, 1.0, 0.9, 1.0, 0.5, 1.0, 0.9, 0.9])
+    if above:
+        sub.blocks.append(Para("M_T does not bound the campaign's own cases at " +
+                               "; ".join(above) + ": it is not a design value for the "
+                               "sampled winds.", "warn"))
 
 
 BASE_MOMENT_LABEL = "Base moment (launcher spring moment)"  # = mcloads.campaign.store's (tested)
@@ -1803,23 +1932,32 @@ def build_document(data: CampaignData, html: bool = True, pdf: bool = True,
                    footer=f"mcloads load report — {data.name}"
                           + (" — SMOKE RUN" if data.smoke else ""))
     doc.draw_figures = bool(figures)
-    _provenance(doc, data, summary)
-    _interfaces_section(doc, data, summary, html, pdf)
+    # a reviewer's order: (1) summary and interface design loads, (2) dispersions, (3) per
+    # interface: exceedance, distributions, convergence, histories, and the event's own
+    # views of them (drop-back, load combination, ground-wind base moment), (4) envelopes
+    # along station, (5) bivariate design loads, (6) sensitivity, (7) worst-on-worst, (8)
+    # internal items, warnings, model with units and sign conventions, provenance
+    _interfaces_section(doc, data, summary)
+    _inputs(doc, data, html, pdf)
+    _interface_detail_section(doc, data, summary, html, pdf)
     _drop_back_section(doc, data, summary)
+    _combination_section(doc, data, summary, html, pdf)
+    _ground_winds_section(doc, data, summary)
+    shown = I.distinct(summary)          # per-item tables: distinct, non-zero items
+    _station_envelopes(doc, data, shown, html, pdf)
+    _bivariate_section(doc, data, summary, html, pdf)
+    _sensitivity_section(doc, data, shown)
     _worst_section(doc, data, summary)
+    gov = _governing(summary, GOVERNING_PER_Q, headline="table")
+    _governing_section(doc, data, summary, gov, html, pdf)
+    _extrema_section(doc, data, shown, html, pdf)
+    _statistics_section(doc, data, shown, html, pdf)
     wsec = doc.section("warnings", "Statistics warnings")
     _warnings_box(doc, wsec, data, summary)
     if not wsec.blocks:
         wsec.blocks.append(Para("No statistics warnings.", "note"))
     _model(doc, data, html, pdf)
-    _inputs(doc, data, html, pdf)
-    gov = _governing(summary, GOVERNING_PER_Q, headline="table")
-    _governing_section(doc, data, summary, gov, html, pdf)
-    _combination_section(doc, data, html, pdf)
-    _ground_winds_section(doc, data, summary)
-    shown = I.distinct(summary)          # per-item tables: distinct, non-zero items
-    _extrema_section(doc, data, shown, html, pdf)
-    _statistics_section(doc, data, shown, html, pdf)
+    _provenance(doc, data, summary)
     return doc
 
 

@@ -14,10 +14,15 @@ import pytest
 from mcloads.reports.build import build_report
 from mcloads.reports.fmt import num
 
-SECTION_IDS = ["provenance", "interfaces", "warnings", "model", "inputs", "governing",
-               "extrema", "statistics"]
-SECTION_TITLES = ["Title and provenance", "Interface design loads", "Statistics warnings",
-                  "Model", "Inputs", "Governing cases", "Extrema", "Statistics"]
+SECTION_IDS = ["interfaces", "inputs", "interface-detail", "envelopes", "bivariate",
+               "sensitivity", "governing", "extrema", "statistics", "warnings", "model",
+               "provenance"]
+SECTION_TITLES = ["Summary and interface design loads", "Inputs",
+                  "Interface loads: exceedance, distributions, convergence, histories",
+                  "Envelopes along station", "Bivariate design loads", "Sensitivity",
+                  "Governing cases", "Extrema", "Statistics", "Statistics warnings", "Model",
+                  "Provenance"]
+"""A reviewer's order (issue 17): summary and interface loads first, provenance last."""
 
 
 @pytest.fixture(scope="module")
@@ -41,14 +46,16 @@ def test_builds_html_and_pdf(built):
     for sid, title in zip(SECTION_IDS, SECTION_TITLES):
         assert f'id="{sid}"' in html and f'href="#{sid}"' in html
         assert title in html
-    assert "SMOKE RUN" in html                    # the smoke banner
-    assert "Station [in]" not in html or True     # labels live in the images
+    body = html.index("</nav>")                   # after the contents
+    pos = [html.index(f'id="{sid}"', body) for sid in SECTION_IDS]
+    assert pos == sorted(pos), "sections out of the reviewer's order"
+    assert "SMOKE RUN" in html[body:pos[1]]       # the smoke banner, in the summary
     assert re.search(r"<figure id=\"figure-\d+\"><img src=\"data:image/png;base64,", html)
     assert "history not stored; run mcloads rerun DIR" in html
     assert "Red line: declared" in html           # histograms over the declared pdf
     assert "Pseudostatic and dynamic parts at the interfaces" in html
     # small times in ms, not 82.30e-06 (the mode tables' generalized masses may be tiny)
-    assert "e-06" not in re.sub(r'id="model".*?id="inputs"', "", html, flags=re.S)
+    assert "e-06" not in re.sub(r'id="model".*?id="provenance"', "", html, flags=re.S)
 
 
 def test_user_text_is_escaped(copy_campaign):

@@ -116,9 +116,9 @@ def test_item_warning_summary(copy_campaign, rewrite_statistics):
     df.loc[tail, "warnings"] = w
     rewrite_statistics(d, df, t)
     html = _text(build_report(d, pdf=False, figures=False)["html"].read_text(encoding="utf-8"))
-    # the warnings box: its own section between the interface design loads and the model
-    body = html[html.index("Title and provenance", html.index("Contents") + 200):]
-    body = body[body.index("Statistics warnings"):]           # the section, not the TOC
+    # the warnings box: its own section, after the internal items and before the model
+    heading = list(re.finditer(r"\d+ Statistics warnings", html))[-1]  # not the contents
+    body = html[heading.start():]
     prov = body[:re.search(r"\d+ Model", body).start()]
     assert re.search(r"cases past the design bound \([^)]*\): 5 items", prov)
     assert "5 items have more cases past their design bound" in prov
@@ -250,7 +250,7 @@ def test_ellipse_design_points_and_formats(audit_built, audit_html):
     m = re.search(r"recontacts\s+count\s+\S+\s+(\S+)\s+(\S+)\s", html)
     assert m is None or all(re.fullmatch(r"[\d,]+", g) for g in m.groups()), m
     # (the mode tables' generalized masses may be tiny: the model section is left out)
-    assert "e-06" not in _text(re.sub(r'id="model".*?id="inputs"', "", audit_html, flags=re.S))
+    assert "e-06" not in _text(re.sub(r'id="model".*?id="provenance"', "", audit_html, flags=re.S))
 
 
 def test_pdf_heading_never_alone_on_a_page():

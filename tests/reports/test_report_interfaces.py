@@ -226,15 +226,18 @@ def _section_pos(html: str, sid: str) -> int:
     return html.index(f'id="{sid}"', html.index("</nav>"))
 
 
-def test_interface_table_first_after_provenance_and_equal_to_statistics(itf_report):
+def test_report_opens_with_the_interface_table_equal_to_statistics(itf_report):
     d, info, html, _ = itf_report
     tables = _tables(html)
     after = [t for t in tables if t[0] > _section_pos(html, "interfaces")]
     first = after[0]
+    assert first is tables[0]                      # the report's first table
     assert first[1].startswith("Table ") \
         and "Design loads at interface Atlas/Centaur Sta 412 (atlas_centaur)" in first[1]
-    assert _section_pos(html, "provenance") < _section_pos(html, "interfaces") \
-        < _section_pos(html, "model")
+    sections = re.findall(r'<section id="([^"]+)"', html[html.index("</nav>"):])
+    assert sections[0] == "interfaces"             # the report opens with the summary
+    assert _section_pos(html, "interfaces") < _section_pos(html, "model") \
+        < _section_pos(html, "provenance")
     st = pd.read_parquet(d / "statistics.parquet").set_index("item")
     rows = first[2]
     items_shown = [re.search(r"\(([^()]+)\)$", r[1]).group(1) if r[1].endswith(")")
