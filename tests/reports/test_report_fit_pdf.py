@@ -44,7 +44,11 @@ def test_scipy_mapping_matches_fits_logpdf_and_quantile():
 
 
 def _legend_texts(fig):
-    return [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    """Texts of the histogram's legend: its own, or the figure's shared one (below the
+    axes, where the figures keep legends off the data)."""
+    leg = fig.axes[0].get_legend() or (fig.legends[0] if fig.legends else None)
+    assert leg is not None, "no legend"
+    return [t.get_text() for t in leg.get_texts()]
 
 
 def test_min_side_pdf_mirrored_and_scaled():
