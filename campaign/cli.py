@@ -399,13 +399,18 @@ def _stats(out_dir: Path, reporter=None) -> None:
 
     reporter = reporter if reporter is not None else NullReporter()
     reporter.phase("statistics")
-    stats = compute_campaign_statistics(out_dir, progress=reporter.callback("statistics"))
-    lines = list(summary_lines(stats))
-    from .truncation import summary_line, write_truncation_check
+    worst = _start_worst_case(out_dir)  # runs beside the statistics, in its own process
+    try:
+        stats = compute_campaign_statistics(out_dir, progress=reporter.callback("statistics"))
+        lines = list(summary_lines(stats))
+        from .truncation import summary_line, write_truncation_check
 
-    table, cfg, ids = write_truncation_check(out_dir)  # kept modes vs all, governing cases
-    lines.append(summary_line(table, cfg, ids))
-    lines.append(_worst_case(out_dir, stats))
+        table, cfg, ids = write_truncation_check(out_dir)  # kept modes vs all, governing cases
+        lines.append(summary_line(table, cfg, ids))
+        lines.append(_worst_case(out_dir, stats, worst))
+    finally:
+        if worst is not None:  # after an error or Ctrl-C above: the child is stopped
+            worst.close()
     done, planned = _case_counts(out_dir)
     if planned is not None and done < planned:
         lines.append(f"mcloads: PARTIAL statistics: {done} of {planned} planned cases completed "
@@ -423,17 +428,39 @@ def _stats(out_dir: Path, reporter=None) -> None:
         print(line)
 
 
-def _worst_case(out_dir: Path, stats) -> str:
-    """The worst-on-worst reference (``DIR/worst_case.parquet``; not for smoke runs) and
-    its CLI line."""
+def _smoke_campaign(out_dir: Path) -> bool:
     from .store import read_campaign_record
-    from .worst import summary_line, write_worst_case
 
     rec = read_campaign_record(out_dir, require_record=False).get("mcloads", {})
-    if isinstance(rec, dict) and rec.get("smoke"):
+    return isinstance(rec, dict) and bool(rec.get("smoke"))
+
+
+def _start_worst_case(out_dir: Path):
+    """The worst-on-worst reference's process (:class:`~mcloads.campaign.worst.WorstCaseProcess`),
+    or None: a smoke campaign (no reference), a stored table still current, or a check that
+    fails (e.g. the campaign record does not validate): :func:`_worst_case` then runs the
+    reference in this process, which raises that error after the statistics, as before."""
+    from .worst import WorstCaseProcess, stored_worst_case
+
+    try:
+        if _smoke_campaign(out_dir) or stored_worst_case(out_dir) is not None:
+            return None
+    except Exception:  # raised again by _worst_case, in its place
+        return None
+    return WorstCaseProcess(out_dir)
+
+
+def _worst_case(out_dir: Path, stats, job=None) -> str:
+    """The worst-on-worst reference (``DIR/worst_case.parquet``; not for smoke runs) and
+    its CLI line. ``job``: the reference's process (:func:`_start_worst_case`), waited for
+    here; without one (or when it died without an answer) it is computed or reused here."""
+    from .worst import summary_line, write_worst_case
+
+    if _smoke_campaign(out_dir):
         return ("mcloads: worst-on-worst reference: not run for a smoke campaign "
                 "(`mcloads stats DIR` on a full run writes it)")
-    table, meta = write_worst_case(out_dir)
+    out = job.result() if job is not None else None
+    table, meta = out if out is not None else write_worst_case(out_dir)
     return summary_line(table, meta, stats.get("statistics") if isinstance(stats, dict) else None)
 
 

@@ -313,31 +313,148 @@ def compare(table: pd.DataFrame, statistics: pd.DataFrame | None) -> pd.DataFram
     return pd.DataFrame(rows) if rows else None
 
 
-def write_worst_case(out_dir) -> tuple:
-    """Compute (or reuse) ``DIR/worst_case.parquet`` for the campaign recorded in ``DIR``.
-
-    Reused when it was written for the same config hash. Returns ``(table, metadata)``.
-    """
+def stored_worst_case(out_dir, cfg=None) -> tuple | None:
+    """``(table, metadata)`` of ``DIR/worst_case.parquet`` when it was written for the
+    campaign's config hash (``cfg``: its :func:`~mcloads.campaign.rerun.load_campaign_config`,
+    loaded when not given) and this :data:`VERSION`; None when it must be (re)built."""
     from pathlib import Path
 
     from .rerun import load_campaign_config
+    from .store import FILES, read_metadata
+
+    out_dir = Path(out_dir)
+    cfg = cfg if cfg is not None else load_campaign_config(out_dir)
+    path = out_dir / FILES["worst_case"]
+    if not path.exists():
+        return None
+    try:
+        meta = read_metadata(path)
+    except (OSError, ValueError):
+        return None
+    if meta.get("config_hash") == cfg.config_hash and meta.get("version") == VERSION:
+        return pd.read_parquet(path), meta
+    return None
+
+
+def write_worst_case(out_dir) -> tuple:
+    """Compute (or reuse) ``DIR/worst_case.parquet`` for the campaign recorded in ``DIR``.
+
+    Reused when it was written for the same config hash (:func:`stored_worst_case`).
+    The cases run with one OpenBLAS thread (:func:`mcloads.models.blas.blas_threads`), as
+    a campaign's batches do: the table's bits do not depend on the caller's threads.
+    Returns ``(table, metadata)``.
+    """
+    from pathlib import Path
+
+    from mcloads.models.blas import blas_threads
+
+    from .rerun import load_campaign_config
     from .runner import build_campaign_context
-    from .store import FILES, read_metadata, write_table
+    from .store import FILES, write_table
 
     out_dir = Path(out_dir)
     cfg = load_campaign_config(out_dir)
-    path = out_dir / FILES["worst_case"]
-    if path.exists():
-        try:
-            meta = read_metadata(path)
-        except (OSError, ValueError):
-            meta = {}
-        if meta.get("config_hash") == cfg.config_hash and meta.get("version") == VERSION:
-            return pd.read_parquet(path), meta
-    table, meta = worst_case_table(build_campaign_context(cfg), cfg.statistics.probability)
+    stored = stored_worst_case(out_dir, cfg)
+    if stored is not None:
+        return stored
+    with blas_threads(1):  # numpy's and scipy's OpenBLAS are loaded by now (the imports above)
+        table, meta = worst_case_table(build_campaign_context(cfg), cfg.statistics.probability)
     meta = {**meta, "config_hash": cfg.config_hash, "version": VERSION}
-    write_table(table, path, meta)
+    write_table(table, out_dir / FILES["worst_case"], meta)
     return table, meta
+
+
+class WorstCaseProcess:
+    """:func:`write_worst_case` of ``out_dir`` in a spawned process, started at once, so
+    that the reference runs beside the campaign statistics (``mcloads stats`` / the end of
+    ``mcloads run``).
+
+    :meth:`result` waits and returns ``(table, metadata)`` or raises the child's exception
+    (the same type, arguments and attributes: an :class:`~mcloads.models.errors.InputError`
+    stays one, with its message; the child's traceback is its ``__cause__``). A child that
+    dies without an answer (killed, out of memory) gives None: the caller runs
+    :func:`write_worst_case` itself. :meth:`close` stops a child still running (the caller
+    failed or was interrupted). The child runs with one BLAS thread and the local Dask
+    workers' malloc settings (:func:`~mcloads.campaign.dispatch.worker_environ`) and
+    ignores Ctrl-C (the parent stops it).
+    """
+
+    def __init__(self, out_dir):
+        import multiprocessing
+        import os
+        import signal
+        import threading
+
+        from .dispatch import worker_environ
+
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child_conn = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_worst_case_child, args=(str(out_dir), child_conn),
+                                 name="mcloads-worst-case", daemon=True)
+        env = worker_environ()
+        saved = {k: os.environ.get(k) for k in env}
+        main = threading.current_thread() is threading.main_thread()
+        sigint = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None  # inherited
+        try:
+            os.environ.update(env)
+            self._proc.start()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+            if main:
+                signal.signal(signal.SIGINT, sigint)
+            child_conn.close()
+
+    def result(self) -> tuple | None:
+        try:
+            ok, payload = self._conn.recv()
+        except (EOFError, OSError):
+            self.close()
+            return None
+        self.close()
+        if ok:
+            return payload
+        cls, args, state, text = payload
+        exc = cls.__new__(cls, *args)
+        exc.__dict__.update(state)
+        raise exc from _RemoteTraceback(text)
+
+    def close(self) -> None:
+        if self._proc.is_alive():
+            self._proc.terminate()
+        self._proc.join()
+        self._conn.close()
+
+
+class _RemoteTraceback(Exception):
+    """The traceback of an exception raised in :class:`WorstCaseProcess`'s child."""
+
+    def __str__(self) -> str:
+        return "\n" + self.args[0]
+
+
+def _worst_case_child(out_dir: str, conn) -> None:
+    """:class:`WorstCaseProcess`'s target: send ``(True, (table, meta))`` or ``(False,
+    (type, args, __dict__, traceback text))``; rebuilt without calling ``__init__`` (an
+    :class:`~mcloads.models.errors.InputError`'s arguments are not its ``args``)."""
+    import pickle
+    import traceback
+
+    try:
+        out = (True, write_worst_case(out_dir))
+    except BaseException as exc:  # noqa: B902 -- every failure goes to the parent
+        text = traceback.format_exc()
+        payload = (type(exc), exc.args, dict(exc.__dict__), text)
+        try:
+            pickle.dumps(payload)
+        except Exception:  # an unpicklable argument: its text only
+            payload = (RuntimeError, (f"{type(exc).__name__}: {exc}",), {}, text)
+        out = (False, payload)
+    conn.send(out)
+    conn.close()
 
 
 VERSION = 3

@@ -171,3 +171,39 @@ def test_default_campaign_booster_curve_pairing_is_a_factor(default_worst):
     assert joint and len(joint[0]["candidates"]) == 16  # 4 x 4 booster curve pairs
     yaw = table[(table["item"] == "M_21-22_at21:yaw") & (table["side"] == "max")].iloc[0]
     assert "buildup.curve" in yaw["settings"]
+
+
+def test_the_process_path_writes_the_in_process_table(reference_dir, fresh_copy):
+    """``mcloads stats`` runs the reference in a spawned process beside the statistics
+    (issue 17 item 5): the same table, metadata and file bytes as ``write_worst_case`` in
+    this process (both pin BLAS to one thread), and a stored current table is reused."""
+    from mcloads.campaign.store import FILES
+    from mcloads.campaign.worst import WorstCaseProcess, stored_worst_case, write_worst_case
+
+    a, b = fresh_copy(reference_dir, "in-process"), fresh_copy(reference_dir, "process")
+    for d in (a, b):
+        (d / FILES["worst_case"]).unlink(missing_ok=True)
+    job = WorstCaseProcess(b)  # starts at once: runs while this process computes its own
+    table, meta = write_worst_case(a)
+    t2, m2 = job.result()
+    assert len(table) and meta["combined_cases"] > 0
+    pd.testing.assert_frame_equal(t2, table)
+    assert m2 == meta
+    assert (a / FILES["worst_case"]).read_bytes() == (b / FILES["worst_case"]).read_bytes()
+    stored = stored_worst_case(b)
+    assert stored is not None and stored[1] == meta
+
+
+def test_the_process_path_raises_the_in_process_error(tmp_path):
+    """An error in the child reaches the caller as in this process: an InputError stays an
+    InputError with its message and attributes (the CLI's exit code and line)."""
+    from mcloads.campaign.worst import WorstCaseProcess, write_worst_case
+    from mcloads.models.errors import InputError
+
+    with pytest.raises(InputError) as here:
+        write_worst_case(tmp_path)
+    with pytest.raises(InputError) as there:
+        WorstCaseProcess(tmp_path).result()
+    assert type(there.value) is type(here.value) and str(there.value) == str(here.value)
+    assert (there.value.where, there.value.expected) == (here.value.where, here.value.expected)
+    assert "write_worst_case" in str(there.value.__cause__)  # the child's traceback
