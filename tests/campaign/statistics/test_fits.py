@@ -174,3 +174,30 @@ def test_maxima_minima_separately():
     lo = -stats.gumbel_r(10, 1).rvs(size=(300, 2), random_state=rng)
     r = F.fit_maxima_minima(hi, lo, families=("gumbel",))
     assert np.all(r["min"]["gumbel"].quantile < -14) and np.all(r["max"]["gumbel"].quantile > 14)
+
+
+def test_maxima_minima_concurrent_sides_are_the_serial_bits():
+    """The min side fitted in a second thread (issue 17 item 5) gives the serial fits to
+    the bit: every parameter, metric, quantile and warning of both sides, on a panel of
+    skewed, heavy-tailed, negative, missing-case and constant items."""
+    rng = np.random.default_rng(17)
+    n = 400
+    cols = [stats.genextreme(-0.2, 3, 2).rvs(size=(n, 8), random_state=rng),
+            stats.weibull_min(1.5, 2, 3).rvs(size=(n, 6), random_state=rng),
+            stats.norm(-50, 4).rvs(size=(n, 6), random_state=rng),
+            stats.lognorm(0.5, scale=5).rvs(size=(n, 6), random_state=rng),
+            np.full((n, 1), 2.5)]
+    x_max = np.concatenate(cols, axis=1)
+    x_max[rng.random(x_max.shape) < 0.01] = np.nan
+    x_min = x_max - np.abs(stats.gumbel_r(1, 2).rvs(size=x_max.shape, random_state=rng))
+    serial = F.fit_maxima_minima(x_max, x_min, concurrent=False)
+    both = F.fit_maxima_minima(x_max, x_min, concurrent=True)
+    for side in ("max", "min"):
+        for fam in F.FAMILIES:
+            a, b = serial[side][fam], both[side][fam]
+            for k in ("n", "loglik", "aic", "ad", "ppcc", "quantile"):
+                np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=f"{side} {fam} {k}")
+            for k in a.params:
+                np.testing.assert_array_equal(a.params[k], b.params[k], err_msg=f"{side} {fam} {k}")
+            assert a.warnings == b.warnings
+    assert serial["min"]["gev"].warnings or serial["max"]["normal"].warnings  # the constant item
