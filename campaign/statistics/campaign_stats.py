@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,7 @@ from scipy import stats as sps
 
 from .bivariate import P_ELLIPSE_DEFAULT, ellipse_radius, max_norm_on_ellipse
 from .convergence import checkpoints
-from .extrema import item_extremes, moments
+from .extrema import item_extremes
 from .design import N_FIT_MIN, _beyond, design_values, screen_design
 from .folding import ZERO_RTOL, fold_items
 from .fits import FAMILIES, PARAM_NAMES, choose_fit, chosen_quantile, fit_maxima_minima, max_log_probability
@@ -856,6 +857,20 @@ def _design_convergence_rows(items, info, X, p, c, rng, n_boot, level, sel, stat
     return frames
 
 
+def _count_mean_std(x: np.ndarray, ok: np.ndarray):
+    """:func:`~mcloads.campaign.statistics.extrema.moments`' ``n``, ``mean`` and ``std`` of a
+    2-D float array (``ok = np.isfinite(x)``), by its operations (the same bits), without its
+    skewness: the cube of every deviation is ~90 % of ``moments``' time, and the convergence
+    rows have no skewness."""
+    n = ok.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(n > 0, np.where(ok, x, 0.0).sum(axis=0) / n, np.nan)
+        d = np.where(ok, x - mean, 0.0)
+        m2 = (d**2).sum(axis=0)
+        std = np.where(n > 1, np.sqrt(m2 / (n - 1)), np.nan)
+    return n, mean, std
+
+
 def _convergence_table(items, info, X, p, c, rng, n_boot, level, design_items=(), stats_df=None,
                        n_boot_design: int = DESIGN_BOOT) -> pd.DataFrame:
     """Prefix statistics (every 10 % of the cases) with bootstrap bands.
@@ -877,8 +892,10 @@ def _convergence_table(items, info, X, p, c, rng, n_boot, level, design_items=()
         for n in ns:
             xp = x[:n]
             ok = np.isfinite(xp)
-            cnt, mean, std, _ = moments(xp)
-            nb = np.atleast_1d(normal_bound(xp, p, c, "upper" if side == "max" else "lower").value)
+            cnt, mean, std = _count_mean_std(xp, ok)
+            # normal_bound's value from these moments (its operations: the same bits, without
+            # computing the moments a second time)
+            nb = np.where(cnt >= 3, mean + sign * _factors_for(cnt, p, c, False) * std, np.nan)
             ob = np.atleast_1d(order_statistic_bound(xp, p, c, "upper" if side == "max" else "lower").value)
             vals = {"mean": mean, "std": std, "normal_bound": nb, "os_bound": ob}
             lo = {s: np.full(n_items, np.nan) for s in vals}
@@ -1168,26 +1185,34 @@ def _compute_campaign_statistics(out_dir, p: float | None = None, confidence: fl
     stats_df = stats_df[statistics_columns()]
     step("fits")
 
-    if pairs is None:
-        raw_pairs = scfg.get("pairs") or []
-        pairs = [tuple(pr) for pr in raw_pairs] if raw_pairs else _auto_pairs(items)
-    index = {n: j for j, n in enumerate(items)}
-    ell_df = _ellipse_table([tuple(pr) for pr in pairs], index, X, info, p_ell, general)
-    step("ellipses")
-    env_df = _envelope_table(stats_df, meta_items, general)  # time-consistent envelopes
-    step("envelopes")
-    sens_df, _ = _sensitivity_table(out_dir, items, case_ids, X, general) if n_items else \
-        (pd.DataFrame(columns=SENSITIVITY_COLUMNS), {})
-    step("sensitivity")
     seed = rec.get("seed")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) if seed is not None else 0, _SEED_TAG]))
-    if seed is None:
-        general.append("no [mcloads] seed in campaign.toml; bootstrap seeded with 0")
-    conv_df = _convergence_table(items, info, X, p, c, rng, n_boot, level,
-                                 _design_items(items, meta_items, stats_df), stats_df) if n_items else \
-        _convergence_table([], info, {s: np.empty((0, 0)) for s in SIDES}, p, c, None, 0, level)
-    drop_df = _dropback_table(store.read_events(), items, case_ids, X, p, c, info, stats_df,
-                              meta_items) if n_items else None
+    # The convergence rows (the longest step after the fits) run in a second thread beside
+    # the ellipses, envelopes, sensitivity and drop-back tables: they read X, info and their
+    # own copy of stats_df, append to no shared list and draw from their own generator, so
+    # every value is that of the serial order (numpy's loops and the one-thread BLAS release
+    # the GIL: the two use both cores).
+    conv_args = ((items, info, X, p, c, rng, n_boot, level, _design_items(items, meta_items, stats_df),
+                  stats_df.copy()) if n_items else
+                 ([], info, {s: np.empty((0, 0)) for s in SIDES}, p, c, None, 0, level))
+    with ThreadPoolExecutor(1, thread_name_prefix="mcloads-convergence") as pool:
+        conv = pool.submit(_convergence_table, *conv_args)
+        if pairs is None:
+            raw_pairs = scfg.get("pairs") or []
+            pairs = [tuple(pr) for pr in raw_pairs] if raw_pairs else _auto_pairs(items)
+        index = {n: j for j, n in enumerate(items)}
+        ell_df = _ellipse_table([tuple(pr) for pr in pairs], index, X, info, p_ell, general)
+        step("ellipses")
+        env_df = _envelope_table(stats_df, meta_items, general)  # time-consistent envelopes
+        step("envelopes")
+        sens_df, _ = _sensitivity_table(out_dir, items, case_ids, X, general) if n_items else \
+            (pd.DataFrame(columns=SENSITIVITY_COLUMNS), {})
+        step("sensitivity")
+        if seed is None:
+            general.append("no [mcloads] seed in campaign.toml; bootstrap seeded with 0")
+        drop_df = _dropback_table(store.read_events(), items, case_ids, X, p, c, info, stats_df,
+                                  meta_items) if n_items else None
+        conv_df = conv.result()
     step("convergence")
 
     common = {"probability": p, "confidence": c, "n_cases": int(len(case_ids)),
