@@ -3,7 +3,8 @@
 Pages are US letter, portrait. Layout is a simple flow: headings, wrapped paragraphs,
 tables (header repeated on page breaks; long cells wrap onto more lines, nothing is cut;
 numeric columns are sized to their longest value; a table that fits on one page is not
-split for a short remainder) and figures (raster at 120 dpi, scaled to the text width).
+split for a short remainder) and figures (the 120 dpi raster embedded as drawn, not
+resampled, scaled to the text width).
 Layout runs first, so the contents on page 1 carry page numbers. Every string is drawn
 literally (``parse_math=False``: a ``$`` in a campaign or engine name is not mathtext).
 The PDF is written to a temporary file in the same folder and renamed, so a failed build
@@ -14,6 +15,7 @@ an incremental update (:mod:`.pdfoutline`); a file not laid out as expected keep
 
 from __future__ import annotations
 
+import functools
 import textwrap
 from pathlib import Path
 
@@ -34,11 +36,66 @@ def _lh(size: float) -> float:
     return size * 1.38 / 72
 
 
-def _wrap(text: str, size: float, width: float = TEXT_W, minimum: int = 10) -> list[str]:
-    n = max(int(width / (CHAR_W * size)), minimum)
+@functools.lru_cache(maxsize=2)
+def _font(bold: bool):
+    from matplotlib import ft2font
+    from matplotlib.font_manager import FontProperties, findfont
+
+    prop = FontProperties(family=matplotlib.rcParams["font.family"],
+                          weight="bold" if bold else "normal")
+    font = ft2font.FT2Font(findfont(prop))
+    font.set_size(72, 72)    # 72 pixels per em: an advance in pixels is in 1/72 em
+    return font
+
+
+@functools.lru_cache(maxsize=8192)
+def _advance(c: str, bold: bool = False) -> float:
+    """Advance width of ``c`` in the text font (DejaVu Sans, or its bold) at 1 pt [in]."""
+    from matplotlib import ft2font
+
+    glyph = _font(bold).load_char(ord(c), flags=ft2font.LoadFlags.NO_HINTING)
+    return glyph.linearHoriAdvance / 65536 / 72 / 72
+
+
+KERN_MARGIN = 1.02
+"""Measured widths sum the glyph advances; kerning and the renderer's rounding can add a
+little, so a line is kept 2 % short of the width it must fit."""
+
+
+def text_width(s: str, size: float, bold: bool = False) -> float:
+    """Width of ``s`` drawn at ``size`` pt in the text font [in]."""
+    return size * KERN_MARGIN * sum(_advance(c, bold) for c in s)
+
+
+def _wrap(text: str, size: float, width: float = TEXT_W, minimum: int = 10,
+          bold: bool = False) -> list[str]:
+    """``text`` broken at spaces into lines that fit ``width`` [in] at ``size`` pt, by the
+    font's glyph widths (``bold``: the bold face's; a word longer than a line is broken);
+    at least ``minimum`` average characters a line."""
+    limit = max(width, minimum * CHAR_W * size)
+    space = text_width(" ", size, bold)
     out = []
     for para in str(text).split("\n"):
-        out.extend(textwrap.wrap(para, n) or [""])
+        lines, line, w_line = [], "", 0.0
+        for word in para.split():
+            w = text_width(word, size, bold)
+            if line and w_line + space + w <= limit:
+                line, w_line = f"{line} {word}", w_line + space + w
+                continue
+            if line:
+                lines.append(line)
+            while w > limit and len(word) > 1:  # a word longer than the line: break it
+                k, acc = 0, 0.0
+                while k < len(word) - 1 and acc + text_width(word[k], size, bold) <= limit:
+                    acc += text_width(word[k], size, bold)
+                    k += 1
+                lines.append(word[:max(k, 1)])
+                word = word[max(k, 1):]
+                w = text_width(word, size, bold)
+            line, w_line = word, w
+        if line:
+            lines.append(line)
+        out.extend(lines or [""])
     return out
 
 
@@ -132,13 +189,13 @@ def _table_prep(t: Table):
     align = t.align or ["l"] * ncol
     widths = _table_widths(t, size)
     maxch = [max(int((w - 0.08) / (CHAR_W * size)), 3) for w in widths]
-    head = [_wrap(c, size * BOLD, w - 0.08, minimum=3) for c, w in zip(t.columns, widths)]
+    head = [_wrap(c, size, w - 0.08, minimum=3, bold=True) for c, w in zip(t.columns, widths)]
     hrows = max(len(h) for h in head)
     cells = [[_cell_lines(v, maxch[j], align[j] == "r") for j, v in enumerate(row)]
              for row in t.rows]
     heights = [max(len(c) for c in row) * lh for row in cells] if cells else []
     head_h = hrows * lh + 0.05
-    cap = _wrap(f"Table {t.number}. {t.caption}", FONT["caption"])
+    cap = _wrap(f"Table {t.number}. {t.caption}", FONT["caption"], bold=True)
     cap_h = len(cap) * _lh(FONT["caption"]) + 0.04
     return size, lh, align, widths, head, hrows, cells, heights, head_h, cap, cap_h
 
@@ -253,7 +310,7 @@ def _layout(doc: Document, anchors: list | None = None) -> tuple[list[list], dic
     ``(section, page, baseline y [in from the top])`` per section heading, in order."""
     lay = _Layout()
     # page 1: title, subtitle, contents (page numbers filled in at draw time)
-    lay.lines(_wrap(doc.title, FONT["h1"]), FONT["h1"], weight="bold")
+    lay.lines(_wrap(doc.title, FONT["h1"], bold=True), FONT["h1"], weight="bold")
     lay.y += 0.05
     lay.lines(_wrap(doc.subtitle, FONT["body"]), FONT["body"], color="#333333")
     lay.y += 0.15
@@ -278,9 +335,11 @@ def _layout(doc: Document, anchors: list | None = None) -> tuple[list[list], dic
         else:
             lay.need(_lh(size) * 3)
         lay.y += 0.1
-        lay.lines([f"{s.number}  {s.title}"], size, weight="bold", color="#112233")
-        if anchors is not None:
+        head = _wrap(f"{s.number}  {s.title}", size, bold=True)
+        lay.lines(head[:1], size, weight="bold", color="#112233")
+        if anchors is not None:   # the bookmark opens at the heading's first line
             anchors.append((s, len(lay.pages), lay.y))
+        lay.lines(head[1:], size, weight="bold", color="#112233")
         if s.level == 1:
             lay.rect(MARGIN_X, lay.y + 0.05, TEXT_W, 0.015, "#223344")
         lay.y += 0.14
@@ -377,7 +436,7 @@ def _write_pages(doc: Document, pages: list, path: Path) -> int:
                     elif kind == "image":
                         x, y, w, h, rgba = a
                         ax = fig.add_axes((x / PAGE_W, Y(y + h), w / PAGE_W, h / PAGE_H))
-                        ax.imshow(rgba, interpolation="antialiased")
+                        ax.imshow(rgba, interpolation="none")  # embedded as drawn (no resampling)
                         ax.set_axis_off()
                 fig.text(0.5, 0.4 / PAGE_H, f"{doc.footer}  —  page {k} of {n}",
                          fontsize=6.5, ha="center", color="#555555", parse_math=False)

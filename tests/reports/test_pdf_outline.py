@@ -85,6 +85,10 @@ def _headings(root: ET.Element) -> list[tuple[int, float, str]]:
                     (int(t.get("left")), "".join(t.itertext())))
         for top in sorted(lines):
             text = "".join(s for _x, s in sorted(lines[top]))
+            if out and out[-1][0] == int(page.get("number")) \
+                    and not re.match(r"\d+(\.\d+)*\s", text):
+                out[-1] = (*out[-1][:2], out[-1][2] + " " + text)   # a wrapped heading
+                continue
             out.append((int(page.get("number")), top / zoom, text))
     return out
 

@@ -341,6 +341,10 @@ def test_pdf_pages_figures(built, pdftoppm, pdfinfo, tmp_path):
 
 
 def test_pdf_text_inside_page(built, pdfinfo):
-    """No word of the PDF is cut: every word lies on the page, 1/8 in clear of its edges."""
-    bad = words_outside_page(built.paths["pdf"], margin=9.0)
+    """No word of the PDF is cut: every word lies on the page, 1/8 in clear of its edges,
+    and no line runs into the right margin (text is wrapped by the font's glyph widths;
+    2 pt of tolerance)."""
+    from mcloads.reports.pdf import MARGIN_X
+
+    bad = words_outside_page(built.paths["pdf"], margin=9.0, right=72 * MARGIN_X - 2.0)
     assert not bad, "\n".join(bad[:20])
