@@ -116,19 +116,41 @@ def fmt_warning(text) -> str:
 _WARN_KINDS = [
     (re.compile(r"cases lie past the design bound"),
      "cases past the design bound (the bound's model underestimates the tail)"),
-    (re.compile(r"(\w+) ML did not converge"), "{0} fit: ML did not converge"),
+    (re.compile(r"(\w+) ML (?:fit )?did not converge"), "{0} fit: ML did not converge"),
     (re.compile(r"(\w+) shape at its bound"), "{0} fit: shape parameter at its bound"),
+    (re.compile(r"the (\w+) P[\d.]+ quantile lies > ([\d.]+)x the observed excursion"),
+     "{0} P-quantile beyond {1}x the observed excursion from the mean (not reported)"),
+    (re.compile(r"zero variance over \d+ cases"), "zero variance (a constant item)"),
+    (re.compile(r"resultant design value raised .* of its component"),
+     "resultant design value raised to a component's design value"),
+    (re.compile(r"design value \S+ lies \S+ x the observed"),
+     "design value beyond 10x the observed extreme (flagged)"),
+    (re.compile(r"the ([\w -]+?) bound \S+ is less extreme than the"),
+     "{0} bound less extreme than the observed extreme (the observed extreme is reported)"),
+    (re.compile(r"GEV fit \(xi = \S+\) is too heavy-tailed"),
+     "GEV fit too heavy-tailed (normal tolerance bound used)"),
+    (re.compile(r"N=\d+ < (\d+); small-n rule"), "small-n rule (N < {0})"),
+    (re.compile(r"N=\d+ < 3 valid cases"), "fewer than 3 valid cases (the observed extreme is "
+                                          "reported)"),
+    (re.compile(r"N=\d+ < (\d+); bootstrap"), "N < {0}: bootstrap intervals unreliable"),
+    (re.compile(r"N=\d+ < (\d+); (.*) relies heavily on the normal assumption"),
+     "N < {0}: the {1} relies heavily on the normal assumption"),
+    (re.compile(r"missing \(NaN\) case"), "missing (NaN) cases ignored"),
+    (re.compile(r"valid case\(s\); std/skewness"), "too few cases for std/skewness"),
+    (re.compile(r"values <= 0; lognormal"), "values <= 0: 2-parameter lognormal not fitted"),
 ]
 
 
 def warning_kind(part: str) -> str:
-    """The kind of one item warning ('max: 9 of 200 cases lie past ...' -> a label)."""
+    """The kind of one item warning ('max: 9 of 200 cases lie past ...' -> a label); a
+    warning of no known kind is its own kind, its numbers in the report's format."""
     body = re.sub(r"^(max|min):\s*", "", str(part).strip())
+    body = re.sub(r"^item \d+:\s*", "", body)
     for rx, label in _WARN_KINDS:
         m = rx.search(body)
         if m:
             return label.format(*m.groups())
-    return re.sub(r"[-+]?\d[\d,.]*(?:e[-+]?\d+)?", "#", body)
+    return fmt_warning(body)
 
 
 def short_warning(part: str) -> str:

@@ -348,3 +348,15 @@ def test_pdf_text_inside_page(built, pdfinfo):
 
     bad = words_outside_page(built.paths["pdf"], margin=9.0, right=72 * MARGIN_X - 2.0)
     assert not bad, "\n".join(bad[:20])
+
+
+def test_no_placeholder_in_any_warning(built):
+    """No "#" stands in for a number in the report's text (warnings grouped by kind keep
+    their words and real numbers): the visible text of the HTML has no "#" at all."""
+    import html as _html
+
+    page = built.paths["html"].read_text(encoding="utf-8")
+    page = re.sub(r"<style.*?</style>", "", page, flags=re.S)
+    text = _html.unescape(re.sub(r"<[^>]+>", " ", page))
+    hits = [text[max(0, m.start() - 60):m.end() + 60] for m in re.finditer("#", text)]
+    assert not hits, hits[:5]
