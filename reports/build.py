@@ -1357,6 +1357,7 @@ def _interface_detail_section(doc, data: CampaignData, summary, html, pdf):
         sub = doc.subsection("interface-exceedance-" + re.sub(r"[^\w-]+", "-", name),
                              f"Exceedance at {_interface_title(summary, name)}")
         _interface_exceedance(doc, sub, data, summary, name, html, pdf)
+    _peak_phase_table(doc, data, summary)
     shown = I.distinct(summary)
     _distributions(doc, data, shown, html, pdf)
     _interface_convergence(doc, data, shown, html, pdf)
@@ -1388,6 +1389,83 @@ def _interface_exceedance(doc, sec, data: CampaignData, summary, name: str, html
          f"holds its parameters, the design value (dashed) and the target exceedance 1 - P "
          f"= {1 - p:.3g} (dotted): the design value sits where the fit crosses the target "
          "for a fitted basis, beyond it by the confidence margin.", html, pdf)
+
+
+PEAK_PHASES = (("buildup", "Pad buildup (before release)"),
+               ("release", "Release to liftoff"),
+               ("free", "After liftoff"),
+               ("recontact", "Recontact (on the launcher again until re-liftoff)"))
+"""Phases of a liftoff case, from its events (``release``, ``liftoff``, ``recontact:k`` /
+``reliftoff:k``): where each case's peak of a load falls."""
+
+
+def peak_phases(ext: pd.DataFrame, events: pd.DataFrame, side: str) -> pd.Series:
+    """The phase (a :data:`PEAK_PHASES` key) of each row's ``t_{side}`` in its case;
+    None where the case lacks a ``release`` or ``liftoff`` event."""
+    ev = events.pivot_table(index="case_id", columns="event", values="time", aggfunc="first")
+    if "release" not in ev.columns or "liftoff" not in ev.columns:
+        return pd.Series([None] * len(ext), index=ext.index, dtype=object)
+    cid = ext["case_id"].to_numpy()
+    t = ext[f"t_{side}"].to_numpy(float)
+    rel = ev["release"].reindex(cid).to_numpy(float)
+    lift = ev["liftoff"].reindex(cid).to_numpy(float)
+    out = np.where(t < rel, "buildup", np.where(t < lift, "release", "free")).astype(object)
+    for c in ev.columns:
+        if str(c).startswith("recontact:"):
+            k = str(c).split(":", 1)[1]
+            on = ev[c].reindex(cid).to_numpy(float)
+            off = ev[f"reliftoff:{k}"].reindex(cid).to_numpy(float) \
+                if f"reliftoff:{k}" in ev.columns else np.full(len(cid), np.inf)
+            off = np.where(np.isfinite(off), off, np.inf)
+            out[(t >= on) & (t < off)] = "recontact"
+    out[~(np.isfinite(rel) & np.isfinite(lift) & np.isfinite(t))] = None
+    return pd.Series(out, index=ext.index, dtype=object)
+
+
+def _count_share(k: int, n: int) -> str:
+    """'k (s %)' with s rounded, '< 1 %' for a few cases of many."""
+    share = 100.0 * k / n if n else 0.0
+    return f"{integer(k)} ({'< 1' if 0 < share < 0.5 else f'{share:.0f}'} %)"
+
+
+def _peak_phase_table(doc, data: CampaignData, summary):
+    """Where the interface peaks happen (liftoff): per headline load and side, the cases
+    whose peak falls in each phase, and the phase of the governing case."""
+    names = I.interface_names(I.distinct(summary))
+    events = data.events()
+    if not names or not len(events) or not {"release", "liftoff"} <= set(events["event"]):
+        return
+    heads = pd.concat([I.headline_items(summary, n) for n in names])
+    ext = data.extrema_for(list(heads["item"]))
+    if not len(ext):
+        return
+    rows = []
+    for i in heads.index:
+        row = heads.loc[i]
+        e = ext[ext["item"] == row["item"]]
+        for side in I.sides_of(row["kind"], row):
+            ph = peak_phases(e, events, side)
+            if ph.isna().all():
+                continue
+            counts = ph.value_counts()
+            n = int(ph.notna().sum())
+            gov = e.loc[e[side].idxmax() if side == "max" else e[side].idxmin()]
+            gph = dict(PEAK_PHASES).get(ph.loc[gov.name], "—")
+            rows.append([f"{I.load_text(row['kind'], row, side)} ({row['item']})",
+                         I.side_text(row["kind"], side)]
+                        + [_count_share(int(counts.get(k, 0)), n) for k, _ in PEAK_PHASES]
+                        + [f"{gph}, case {integer(gov['case_id'])} at {num(gov[f't_{side}'])}"])
+    if not rows:
+        return
+    sub = doc.subsection("interface-phases", "Where the interface peaks happen")
+    doc.table(sub, "Cases whose peak of each interface load falls in each phase of the "
+                   "liftoff (events.parquet: before release, from release to liftoff, after "
+                   "liftoff, or on the launcher again between a recontact and its "
+                   "re-liftoff), and the phase, case and time [s] of the observed extreme.",
+              ["Load (item)", "Side"] + [label for _k, label in PEAK_PHASES]
+              + ["Observed extreme in"], rows,
+              ["l", "l", "r", "r", "r", "r", "l"],
+              widths=[2.6, 0.8, 1.0, 1.0, 1.0, 1.1, 1.9])
 
 
 def _label_notes(sec, summary: pd.DataFrame, name: str):
