@@ -575,9 +575,10 @@ def fit_maxima_minima(x_max, x_min, p: float = P_DEFAULT, families=FAMILIES,
     it is the lower quantile at probability ``1 - p`` of the minima [load unit].
 
     ``concurrent``: the min side is fitted in a second thread while this one fits the max
-    side (numpy releases the GIL in its array loops: about 1.7x on two free cores). The two
-    sides share no data and every operation is the serial one, so the bits are the same
-    either way.
+    side (numpy releases the GIL in its array loops; the Newton steps' Python and small
+    arrays hold it: 1.16-1.29x on the default campaign's 2,000 x 1,500 panel, two cores,
+    benchmarks/README.md). The two sides share no data and every operation is the serial
+    one, so the bits are the same either way.
     """
     neg = -np.asarray(x_min, dtype=float)
     if concurrent:
