@@ -923,10 +923,12 @@ def _station_envelopes(doc, data: CampaignData, summary, html, pdf):
                            "The lines follow the main load path (the longest chain of beam "
                            "elements, as in the mode shapes), in path order, one point per "
                            "element end, so a load entering at a node shows as a step; "
-                           "items off it (branches: engine section, thrust structure, "
-                           "tanks, spacecraft) are grey 'x' markers (max and min over "
-                           "cases), not joined. Without a chain of elements the envelope "
-                           "takes at each station the worst item there."))
+                           "every branch off it (engine section, thrust structure, tanks, "
+                           "spacecraft) is a line of its own from its junction out (orange: "
+                           "max and min over cases), so the loads of the booster thrust "
+                           "path show where they are; items at no element end are grey "
+                           "'x' markers. Without a chain of elements the envelope takes at "
+                           "each station the worst item there."))
     s = summary[summary["part"].fillna("total") == "total"]
     elements = F.beam_elements(data.items)
     done = 0
@@ -939,8 +941,8 @@ def _station_envelopes(doc, data: CampaignData, summary, html, pdf):
         _fig(doc, sec, F.envelope(sub, q, plane, unit, elements or None),
              f"{quantity_label(q)} envelope, {plane} plane: design bound, maximum over "
              "cases and mean of the per-case extremes along the main load path, max side "
-             "above and min side below zero; grey x: branch items (max and min over "
-             "cases)." + _illus_note(data, sub), html, pdf)
+             "above and min side below zero; orange: each branch's max and min over "
+             "cases; grey x: items at no element end." + _illus_note(data, sub), html, pdf)
         done += 1
     if not done:
         sec.blocks.append(Para("No shear, moment or axial items with stations.", "note"))

@@ -611,30 +611,20 @@ def _item_ends(s: pd.DataFrame) -> pd.Series:
     return pd.Series(out, index=s.index, dtype=object)
 
 
-def envelope_split(s: pd.DataFrame, elements=None
-                   ) -> tuple[pd.DataFrame | None, pd.DataFrame]:
-    """Split the items of ``s`` into the main load path and the rest (branches).
-
-    The main path is :func:`_main_path` of ``elements`` (default: the elements of ``s``).
-    Returns ``(line, branch)``: ``line`` one row per element end on the path, in path order
-    (for each element on the chain the item at its first, then at its second end along
-    the path; duplicates at one end take the worst), ``branch`` the other rows of ``s``.
-    ``line`` is None (and ``branch`` all of ``s``) when no chain of at least two stations
-    is found, so the caller falls back to the per-station envelope.
-    """
-    ends = _item_ends(s)
-    if elements is None:
-        elements = [(k[0], k[1]) for k in ends.dropna().unique()]
-    elements = [(str(a), str(b)) for a, b in elements]
-    nodes = {n for e in elements for n in e}
-    path = _main_path(elements, nodes) if elements else []
-    if len(path) < 2:
-        return None, s
+def _ends_index(s: pd.DataFrame) -> dict[tuple, list]:
+    """``{(frozenset((a, b)), node): row labels}`` of the items of ``s`` at element ends."""
     at: dict[tuple, list] = {}
-    for i, k in ends.items():
+    for i, k in _item_ends(s).items():
         if k is not None:
             at.setdefault((frozenset(k[:2]), k[2]), []).append(i)
-    rows, used = [], set()
+    return at
+
+
+def _chain_rows(s: pd.DataFrame, at: dict, path: list[str], used: set) -> list[dict]:
+    """One row per element end along ``path`` (for each element its first, then its
+    second end along the path; items at one end take the worst), the row labels used
+    added to ``used``."""
+    rows = []
     for u, v in zip(path[:-1], path[1:]):
         for n in (u, v):
             idx = at.get((frozenset((u, v)), n), [])
@@ -648,6 +638,33 @@ def envelope_split(s: pd.DataFrame, elements=None
             for c in ("min", "mean_min", "design_min"):
                 r[c] = g[c].min()
             rows.append(r)
+    return rows
+
+
+def _elements_of(s: pd.DataFrame, elements) -> list[tuple[str, str]]:
+    if elements is None:
+        elements = [(k[0], k[1]) for k in _item_ends(s).dropna().unique()]
+    return [(str(a), str(b)) for a, b in elements]
+
+
+def envelope_split(s: pd.DataFrame, elements=None
+                   ) -> tuple[pd.DataFrame | None, pd.DataFrame]:
+    """Split the items of ``s`` into the main load path and the rest (branches).
+
+    The main path is :func:`_main_path` of ``elements`` (default: the elements of ``s``).
+    Returns ``(line, branch)``: ``line`` one row per element end on the path, in path order
+    (for each element on the chain the item at its first, then at its second end along
+    the path; duplicates at one end take the worst), ``branch`` the other rows of ``s``.
+    ``line`` is None (and ``branch`` all of ``s``) when no chain of at least two stations
+    is found, so the caller falls back to the per-station envelope.
+    """
+    elements = _elements_of(s, elements)
+    nodes = {n for e in elements for n in e}
+    path = _main_path(elements, nodes) if elements else []
+    if len(path) < 2:
+        return None, s
+    used: set = set()
+    rows = _chain_rows(s, _ends_index(s), path, used)
     if len({r["station"] for r in rows}) < 2:
         return None, s
     line = pd.DataFrame(rows)
@@ -656,15 +673,74 @@ def envelope_split(s: pd.DataFrame, elements=None
     return line, s.drop(index=list(used))
 
 
+def branch_chains(elements, main: list[str]) -> list[list[str]]:
+    """The beam elements off the main path ``main`` as chains of nodes, each drawn as its
+    own line: from a node already drawn (a junction) out along the longest way through
+    nodes not yet drawn, longest first, until every element is in a chain. A chain never
+    passes through a drawn node, so two branches leaving one junction stay two lines."""
+    adj: dict[str, set] = {}
+    for a, b in elements:
+        if a != b:
+            adj.setdefault(a, set()).add(b)
+            adj.setdefault(b, set()).add(a)
+    done = {frozenset(e) for e in zip(main[:-1], main[1:])}
+    drawn = set(main)
+    todo = {frozenset((a, b)) for a, b in elements if a != b} - done
+
+    def deepest(u, v):   # the longest way from v on (v not drawn), not back through u
+        best, stack, seen = [v], [(v, [v])], {u, v}   # each node once: exact on a tree
+        while stack:
+            x, path = stack.pop()
+            if len(path) > len(best):
+                best = path
+            for w in sorted(adj[x], reverse=True):
+                if w not in drawn and w not in seen and frozenset((x, w)) in todo:
+                    seen.add(w)
+                    stack.append((w, path + [w]))
+        return [u] + best
+
+    chains = []
+    while todo:
+        starts = sorted((u, v) for e in todo for u, v in (tuple(e), tuple(e)[::-1])
+                        if u in drawn)
+        if starts:
+            cands = [[u, v] if v in drawn else deepest(u, v) for u, v in starts]
+            chain = max(cands, key=len)          # the first longest (sorted starts)
+        else:                                    # a piece not joined to what is drawn
+            chain = _main_path([tuple(e) for e in sorted(todo, key=sorted)],
+                               {n for e in todo for n in e})
+        chains.append(chain)
+        todo -= {frozenset(e) for e in zip(chain[:-1], chain[1:])}
+        drawn.update(chain)
+    return chains
+
+
+def envelope_branches(s: pd.DataFrame, elements=None, main: list[str] | None = None
+                      ) -> tuple[list[pd.DataFrame], pd.DataFrame]:
+    """The branch items of ``s`` (:func:`envelope_split`'s second part) as lines along
+    :func:`branch_chains` (each with its junction point when the junction has an item of
+    the branch element), and the rest (items at no element end: markers)."""
+    elements = _elements_of(s, elements)
+    if main is None:
+        main = _main_path(elements, {n for e in elements for n in e}) if elements else []
+    at, used, lines = _ends_index(s), set(), []
+    for chain in branch_chains(elements, main):
+        rows = _chain_rows(s, at, chain, used)
+        if len(rows) >= 2:
+            lines.append(pd.DataFrame(rows))
+    return lines, s.drop(index=list(used))
+
+
 def envelope(s: pd.DataFrame, quantity: str, plane: str, unit: str,
              elements=None) -> Figure | None:
     """Max/min envelopes along station.
 
-    The lines join only the items on the main load path (:func:`envelope_split`: the
+    The main lines join the items on the main load path (:func:`envelope_split`: the
     longest chain of beam elements, in path order, each element end its own point, so a
-    load entering at a node shows as a step); items off it (branches: engine section,
-    thrust structure, tanks, spacecraft) are grey unconnected "x" markers (their max and
-    min over cases). Without a chain: at a station the worst item of the group.
+    load entering at a node shows as a step); every branch (engine section, thrust
+    structure, tanks, spacecraft: :func:`branch_chains`) is a line of its own (max and min
+    over cases, from its junction out); items at no element end are grey "x" markers.
+    Without a chain: at a station the worst item of the group.
     """
     s = s[np.isfinite(s["station"].astype(float))]
     if not len(s):
@@ -672,7 +748,11 @@ def envelope(s: pd.DataFrame, quantity: str, plane: str, unit: str,
     for c in ("max", "mean_max", "design_max", "min", "mean_min", "design_min"):
         if c not in s.columns:
             s = s.assign(**{c: np.nan})
+    elements = _elements_of(s, elements)
     line, branch = envelope_split(s, elements)
+    chains, n_main = [], len(s) - len(branch)
+    if line is not None:   # the branches as lines of their own, the rest as markers
+        chains, branch = envelope_branches(branch, elements)
     if line is None:
         g = s.groupby("station")
         env = pd.DataFrame({
@@ -687,19 +767,26 @@ def envelope(s: pd.DataFrame, quantity: str, plane: str, unit: str,
     else:
         env = line
         x = env["station"].to_numpy(float)
-        what = f"{len(s) - len(branch)} main-path + {len(branch)} branch items"
+        what = (f"{n_main} main-path items, {len(s) - n_main - len(branch)} on "
+                f"{len(chains)} branches" + (f", {len(branch)} other" if len(branch) else ""))
     with matplotlib.rc_context(STYLE):
         fig = new_figure(7.2, 3.3)
         ax = fig.add_subplot()
         for side, sign in (("max", "+"), ("min", "−")):
             lab = (lambda txt: f"{txt} ({sign})")
-            if np.isfinite(env[f"design_{side}"].astype(float)).any():
-                ax.plot(x, env[f"design_{side}"], color="C3", lw=1.0, alpha=0.75,
+            if np.isfinite(env[f"design_{side}"].astype(float)).any():   # on top
+                ax.plot(x, env[f"design_{side}"], color="C3", lw=1.1, zorder=3,
                         label=lab("design bound") if side == "max" else None)
             ax.plot(x, env[side], color="C0", lw=0.6, alpha=0.8, marker=".", ms=3.5,
                     label=lab("max over cases") if side == "max" else None)
             ax.plot(x, env[f"mean_{side}"], color="0.45", lw=1.0, ls="--",
                     label=lab("mean of per-case extreme") if side == "max" else None)
+        for k, c in enumerate(chains):   # each branch its own line, max and min
+            for side in ("max", "min"):
+                ax.plot(c["station"].to_numpy(float), c[side].to_numpy(float), color="C1",
+                        lw=0.8, marker=".", ms=2.5, alpha=0.9, gid="branch",
+                        label="branch: max/min over cases" if k == 0 and side == "max"
+                        else None)
         if len(branch):
             bx = branch["station"].to_numpy(float)
             by = np.concatenate([branch["max"].to_numpy(float),
@@ -708,7 +795,7 @@ def envelope(s: pd.DataFrame, quantity: str, plane: str, unit: str,
             ok = np.isfinite(by)
             if ok.any():
                 ax.plot(bx[ok], by[ok], ls="none", marker="x", ms=3.0, mew=0.7,
-                        color="0.55", alpha=0.9, zorder=1.5, label="branch items")
+                        color="0.55", alpha=0.9, zorder=1.5, label="other items")
         ax.axhline(0, color="k", lw=0.6)
         ax.set_xlabel(STATION_LABEL)
         ax.set_ylabel(f"{quantity_label(quantity)} {unit_label(unit)}")
@@ -718,7 +805,7 @@ def envelope(s: pd.DataFrame, quantity: str, plane: str, unit: str,
         labels = [lb.replace(" (+)", "") for lb in labels]
         if handles:      # below the axes: an envelope fills its axes, "best" covers data
             fig.legend(handles, labels, loc="outside lower center", frameon=False,
-                       ncol=4 if len(branch) else 3)
+                       ncol=min(len(handles), 5))
         _axes_formatter(ax)
     return fig
 
