@@ -1332,15 +1332,20 @@ def _interfaces_section(doc, data: CampaignData, summary):
             continue
         title = _interface_title(summary, name)
         sub = doc.subsection("interface-" + re.sub(r"[^\w-]+", "-", name), title)
+        cols = list(INTERFACE_COLUMNS)
+        align = ["l", "l", "l", "r", "l", "l", "l", "l", "r", "r", "r", "r"]
+        widths = [1.3, 2.4, 0.8, 0.95, 0.55, 0.75, 0.9, 1.2, 0.95, 0.45, 0.55, 0.4]
+        if data.steady_state():   # every extreme a steady state: no time of the extreme
+            k = cols.index("Time [s]")
+            rows = [r[:k] + r[k + 1:] for r in rows]
+            del cols[k], align[k], widths[k]
         doc.table(sub, f"Design loads at interface {title}: axial force, resultant and "
                        "per-plane shear and moment, equivalent axial loads and load factors "
                        "(values in the unit of the Unit column; Basis: "
                        "statistics.parquet design_basis_*; Method: design_method_*; "
-                       "highlighted rows carry a flag).",
-                  INTERFACE_COLUMNS, rows,
-                  ["l", "l", "l", "r", "l", "l", "l", "l", "r", "r", "r", "r"],
-                  widths=[1.3, 2.4, 0.8, 0.95, 0.55, 0.75, 0.9, 1.2, 0.95, 0.45, 0.55, 0.4],
-                  flagged=flagged)
+                       "highlighted rows carry a flag"
+                       + ("; steady-state extremes, no time" if data.steady_state() else "")
+                       + ").", cols, rows, align, widths=widths, flagged=flagged)
         _label_notes(sub, summary, name)
         flagged_rows = [f"{r[1]} {r[2]}: {r[7]}" for r, fl in zip(rows, flagged) if fl]
         if flagged_rows:

@@ -48,6 +48,7 @@ from mcloads.models.library import load_vehicle, vehicle_info
 from ..batch import extrema_frame, run_batch
 from ..contexts import ContextOutputs
 from ..event import Event, EventItems
+from ..interfaces import label_interface_items, selected_interfaces
 from ..items import item_row, item_table, monitor_bases, output_rows, select_outputs
 from ..store import BASE_MOMENT_LABEL  # label of the launcher spring moment items
 from ..statistics.bivariate import ellipse_radius, max_norm_on_ellipse
@@ -181,9 +182,9 @@ class GroundWindContext(ContextOutputs):
         Returns ``(histories, extrema, events)``; the histories (``t`` [s] over the
         campaign's ``[time]`` grid) show ``X:drag`` (steady, no gust realisation),
         ``X:lift`` (``Re(l e^(i 2 pi f_s t))``) and their ``X:pitch`` / ``X:yaw``
-        projections for the load items ``X`` named in ``[outputs] histories`` (any suffix;
-        every load item when the list is empty; ``mcloads rerun`` then keeps the listed
-        columns only, as for every event); the extrema are the campaign's.
+        projections for every load item ``X`` (``mcloads rerun`` then keeps the columns
+        of ``[outputs] histories`` and of the report's governing items, as for every
+        event); the extrema are the campaign's.
         """
         cid = int(case_id)
         inp = self.case_inputs([cid])
@@ -193,10 +194,7 @@ class GroundWindContext(ContextOutputs):
         drag = np.repeat(res["steady"][0][:, None], t.size, axis=1)
         psi = float(inp["direction"][0])
         cols = {"t": t}
-        keep = {h.rsplit(":", 1)[0] for h in self.cfg.outputs.histories} or set(self.load_items)
         for j, b in enumerate(self.load_items):
-            if b not in keep:
-                continue
             cols[f"{b}:drag"] = drag[j]
             cols[f"{b}:lift"] = lift[j]
             cols[f"{b}:pitch"] = drag[j] * math.cos(psi) - lift[j] * math.sin(psi)
@@ -227,7 +225,9 @@ def _item_table(cfg, model, load_items) -> pd.DataFrame:
                                  if resultant else "")
             row["label"] = f"{BASE_MOMENT_LABEL} {name}:{s}" if name == base else ""
             rows.append(row)
-    return item_table(rows)
+    table = item_table(rows)
+    label_interface_items(table, selected_interfaces(cfg.model.vehicle, cfg.outputs.interfaces))
+    return table
 
 
 def geometry_for(model, spec) -> gw.PadGeometry:
