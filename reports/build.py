@@ -38,8 +38,11 @@ def _fig(doc, sec, fig, caption, html, pdf):
         fig.clear()
         sec.blocks.append(Para(f"(figure omitted in this text-only report: {caption})", "note"))
         return
-    png, rgba = F.render(fig, html, pdf)
-    doc.figure(sec, caption, png, rgba)
+    block = doc.figure(sec, caption, None, None)
+    if doc.drawer is not None:  # drawn beside the build (two cores), complete at its end
+        doc.drawer.submit(block, fig)
+    else:
+        block.png, block.rgba = F.render(fig, html, pdf)
 
 
 def _design_text(design: str) -> str:
@@ -2026,9 +2029,11 @@ def _worst_section(doc, data: CampaignData, summary):
 
 # -- entry point -----------------------------------------------------------------------------
 def build_document(data: CampaignData, html: bool = True, pdf: bool = True,
-                   figures: bool = True) -> Document:
+                   figures: bool = True, drawer: bool = True) -> Document:
     """The report's document; ``figures=False`` replaces every figure by a note (a quick
-    text-only report: tables, warnings and provenance are the same)."""
+    text-only report: tables, warnings and provenance are the same). ``drawer``: draw the
+    figures in a helper process too where a second core exists
+    (:mod:`mcloads.reports.drawing`; the same pixels), else in this process only."""
     summary = data.item_summary()
     rec = data.record
     sub = (f"{data.description}  |  event {data.event}  |  "
@@ -2039,6 +2044,20 @@ def build_document(data: CampaignData, html: bool = True, pdf: bool = True,
                    footer=f"mcloads load report — {data.name}"
                           + (" — SMOKE RUN" if data.smoke else ""))
     doc.draw_figures = bool(figures)
+    if figures and drawer:
+        from .drawing import FigureDrawer
+
+        doc.drawer = FigureDrawer(html, pdf)
+    try:
+        _build_sections(doc, data, summary, html, pdf)
+    finally:
+        if doc.drawer is not None:
+            doc.drawer.finish()
+            doc.drawer = None
+    return doc
+
+
+def _build_sections(doc, data: CampaignData, summary, html, pdf):
     # a reviewer's order: (1) summary and interface design loads, (2) dispersions, (3) per
     # interface: exceedance, distributions, convergence, histories, and the event's own
     # views of them (drop-back, load combination, ground-wind base moment), (4) envelopes
@@ -2065,7 +2084,6 @@ def build_document(data: CampaignData, html: bool = True, pdf: bool = True,
         wsec.blocks.append(Para("No statistics warnings.", "note"))
     _model(doc, data, html, pdf)
     _provenance(doc, data, summary)
-    return doc
 
 
 def build_report(out_dir, html: bool = True, pdf: bool = True,

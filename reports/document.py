@@ -52,6 +52,7 @@ class Document:
     sections: list[Section] = field(default_factory=list)
     footer: str = ""
     draw_figures: bool = True  # False: figures become notes (a text-only report)
+    drawer: object = None      # a reports.drawing.FigureDrawer while the figures are drawn
     _tables: int = 0
     _figs: int = 0
     _top: int = 0

@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import inspect
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -250,6 +251,10 @@ def probing():
         saved[n] = getattr(F, n)
         setattr(F, n, tagging(n, saved[n]))
     F.render = render
+    # every figure drawn in this process, in figure order (no drawing helper process,
+    # reports.drawing: the probe sees only what this process draws)
+    workers = os.environ.get("MCLOADS_REPORT_WORKERS")
+    os.environ["MCLOADS_REPORT_WORKERS"] = "0"
     try:
         yield snaps
     finally:
@@ -257,3 +262,7 @@ def probing():
         Text.draw = saved["Text.draw"]
         for n in names:
             setattr(F, n, saved[n])
+        if workers is None:
+            os.environ.pop("MCLOADS_REPORT_WORKERS", None)
+        else:
+            os.environ["MCLOADS_REPORT_WORKERS"] = workers
