@@ -1016,9 +1016,10 @@ def _finish_panels(fig, axs, n_used: int, legend_cols: int, fontsize: float) -> 
     for ax in axs[n_used:]:
         ax.set_visible(False)
     handles, labels = axs[0].get_legend_handles_labels()
-    if handles:
-        fig.legend(handles, labels, loc="outside lower center", ncol=legend_cols, frameon=False,
-                   fontsize=fontsize)
+    if handles:   # a narrow figure (one panel) stacks the legend in fewer columns
+        fits = max(1, int(fig.get_figwidth() / 2.0))
+        fig.legend(handles, labels, loc="outside lower center",
+                   ncol=min(legend_cols, fits), frameon=False, fontsize=fontsize)
 
 
 def _panel_grid(n_panels: int, ncol: int, width: float, height: float, pad: float):

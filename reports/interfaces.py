@@ -127,9 +127,14 @@ def load_text(k: str, row, side: str) -> str:
     return base
 
 
+WHOLE_PARTS = ("total", "combined")
+"""Parts that are a whole load: the total, and a design combination of an item's components
+(ground winds' ``X:resultant``, the combined-probability resultant of drag and lift)."""
+
+
 def _totals(s: pd.DataFrame) -> pd.DataFrame:
     part = _col(s, "part").fillna("").astype(str).replace("", "total")
-    return s[(part == "total").to_numpy(bool)]
+    return s[part.isin(WHOLE_PARTS).to_numpy(bool)]
 
 
 def interface_items(s: pd.DataFrame, name: str) -> pd.DataFrame:
