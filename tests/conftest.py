@@ -9,6 +9,7 @@ or batch sizes are the same campaign (resume and extension).
 from __future__ import annotations
 
 import io
+import os
 import shutil
 from pathlib import Path
 
@@ -16,6 +17,11 @@ import pandas as pd
 import pytest
 
 from small_campaign import DEFAULT_CASES, SMALL_BATCH, SMALL_CASES, VENV_BIN, small_campaign_text  # noqa: F401
+
+# The suite runs two test processes on two cores already: reports draw their figures in
+# their own process (no drawing helper, mcloads.reports.drawing); tests/reports/
+# test_drawing.py turns the helper on where it is the subject.
+os.environ.setdefault("MCLOADS_REPORT_WORKERS", "0")
 
 
 @pytest.fixture(scope="session")

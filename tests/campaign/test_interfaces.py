@@ -224,7 +224,13 @@ def test_ground_winds_resultants_name_their_components(tmp_path):
     assert items.loc[f"{base}:resultant", "components"] == f"{base}:drag;{base}:lift"
     assert items.loc[f"{base}:resultant_eq", "components"] == f"{base}:drag;{base}:lift"
     assert items.loc[f"{base}:pitch", "components"] == ""
-    assert (items["interface"] == "").all() and items["direction_deg"].isna().all()
+    assert items["direction_deg"].isna().all()
+    # the loads at the vehicle's interfaces carry the interface; the launcher's do not
+    itf = items.loc[items["interface"] != ""]
+    assert set(itf["base"]) == {"V_21-22_at21", "M_21-22_at21", "V_12-13_at12",
+                                "M_12-13_at12"} & set(items["base"])
+    assert set(itf["interface"]) == {"atlas_centaur", "centaur_surveyor"}
+    assert (items.loc[items["base"] == base, "interface"] == "").all()
 
 
 def test_derived_items_identical_with_zero_and_two_workers(tmp_path):

@@ -151,15 +151,15 @@ def test_pdf_table_wraps_not_cuts():
 
 
 def test_pdf_headers_do_not_overlap(audit_built):
-    from mcloads.reports.pdf import CHAR_W, FONT, _table_prep, _table_widths
+    from mcloads.reports.pdf import FONT, _table_prep, _table_widths, text_width
 
     doc = build_document(load_campaign(audit_built[0]), html=False, pdf=False, figures=False)
     from mcloads.reports.document import Table
     for b in (b for s in doc.sections for b in s.blocks if isinstance(b, Table)):
         widths = _table_widths(b, FONT["table"])
         _size, _lh, _al, _w, head, *_ = _table_prep(b)
-        for lines, w in zip(head, widths):
-            assert max(len(x) for x in lines) * CHAR_W * FONT["table"] * 1.12 <= w + 1e-6, \
+        for lines, w in zip(head, widths):   # by the bold glyphs' widths, as drawn
+            assert max(text_width(x, FONT["table"], bold=True) for x in lines) <= w + 1e-6, \
                 (b.caption, lines)
 
 
