@@ -114,6 +114,22 @@ def single_thread_blas_env() -> dict:
     return {v: "1" for v in _BLAS_VARS}
 
 
+@contextmanager
+def environment(env: dict):
+    """``os.environ`` updated with ``env`` within the block, restored after (variables it
+    did not have removed again): what a started process inherits."""
+    saved = {k: os.environ.get(k) for k in env}
+    try:
+        os.environ.update(env)
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def worker_environ() -> dict:
     """Environment of local worker processes: one BLAS thread, and glibc malloc kept from
     returning memory to the system after every batch.
@@ -325,9 +341,7 @@ class Dispatcher:
                 self.connect()
                 client, self._client = self._client, None
             else:
-                saved = {v: os.environ.get(v) for v in _BLAS_VARS}
-                os.environ.update(single_thread_blas_env())
-                try:
+                with environment(single_thread_blas_env()):
                     cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                            processes=True, dashboard_address=None,
                                            worker_dashboard_address=None,
@@ -340,12 +354,6 @@ class Dispatcher:
                                            # traceback) stay out of the user's terminal;
                                            # failures reach the run through the futures
                                            silence_logs=logging.CRITICAL)
-                finally:
-                    for k, v in saved.items():
-                        if v is None:
-                            os.environ.pop(k, None)
-                        else:
-                            os.environ[k] = v
                 client = Client(cluster)
             where = self.scheduler or "the local cluster"
             written = 0

@@ -381,29 +381,21 @@ class WorstCaseProcess:
 
     def __init__(self, out_dir):
         import multiprocessing
-        import os
         import signal
         import threading
 
-        from .dispatch import worker_environ
+        from .dispatch import environment, worker_environ
 
         ctx = multiprocessing.get_context("spawn")
         self._conn, child_conn = ctx.Pipe(duplex=False)
         self._proc = ctx.Process(target=_worst_case_child, args=(str(out_dir), child_conn),
                                  name="mcloads-worst-case", daemon=True)
-        env = worker_environ()
-        saved = {k: os.environ.get(k) for k in env}
         main = threading.current_thread() is threading.main_thread()
         sigint = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None  # inherited
         try:
-            os.environ.update(env)
-            self._proc.start()
+            with environment(worker_environ()):
+                self._proc.start()
         finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
             if main:
                 signal.signal(signal.SIGINT, sigint)
             child_conn.close()

@@ -10,6 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from report_text import table_after
+
 from mcloads.reports.build import build_report
 from mcloads.reports.fmt import integer, num
 
@@ -22,18 +24,9 @@ def fw_text(flight_winds_dir, tmp_path_factory):
     return d, page
 
 
-def _table_after(page: str, sid: str) -> list[list[str]]:
-    part = page[page.index(f'id="{sid}"'):]
-    body = re.search(r"<table id=\"table-\d+\">(.*?)</table>", part, re.S).group(1)
-    rows = [[_html.unescape(re.sub(r"<[^>]+>", "", c)) for c in
-             re.findall(r"<td[^>]*>(.*?)</td>", tr, re.S)]
-            for tr in re.findall(r"<tr[^>]*>(.*?)</tr>", body, re.S)]
-    return [r for r in rows if r]
-
-
 def test_design_value_is_the_statistical_one_with_m_t_beside_it(fw_text):
     d, page = fw_text
-    rows = _table_after(page, "combination-design")
+    rows = table_after(page, "combination-design")
     comb = pd.read_parquet(d / "combination.parquet").set_index("item")
     st = pd.read_parquet(d / "statistics.parquet").set_index("item")
     from mcloads.campaign.store import CampaignStore

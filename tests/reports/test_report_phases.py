@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import html as _html
 import re
 
 import numpy as np
 import pandas as pd
+
+from report_text import table_after
 
 from mcloads.reports.build import PEAK_PHASES, load_campaign, peak_phases
 from mcloads.reports.fmt import integer
@@ -26,19 +27,10 @@ def test_peak_phases_by_hand():
                    "recontact", None]
 
 
-def _rows(page: str, sid: str) -> list[list[str]]:
-    part = page[page.index(f'id="{sid}"'):]
-    body = re.search(r"<table id=\"table-\d+\">(.*?)</table>", part, re.S).group(1)
-    rows = [[_html.unescape(re.sub(r"<[^>]+>", "", c)) for c in
-             re.findall(r"<td[^>]*>(.*?)</td>", tr, re.S)]
-            for tr in re.findall(r"<tr[^>]*>(.*?)</tr>", body, re.S)]
-    return [r for r in rows if r]
-
-
 def test_phase_table_recomputed_from_the_directory(smoke_report):
     d, paths = smoke_report
     page = paths["html"].read_text(encoding="utf-8")
-    rows = _rows(page, "interface-phases")
+    rows = table_after(page, "interface-phases")
     assert rows
     data = load_campaign(d)
     ev = data.events()
