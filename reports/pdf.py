@@ -1,9 +1,10 @@
 """Render a :class:`~mcloads.reports.document.Document` to PDF with matplotlib's PdfPages.
 
-Pages are US letter, portrait. Layout is a simple flow: headings, wrapped paragraphs,
+Pages are US letter, portrait; every section starts a page (the first after the contents).
+Layout is a simple flow: headings, wrapped paragraphs,
 tables (header repeated on page breaks; long cells wrap onto more lines, nothing is cut;
-numeric columns are sized to their longest value; a table that fits on one page is not
-split for a short remainder) and figures (the 120 dpi raster embedded as drawn, not
+numeric columns are sized to their longest value; a table that fits on one page moves
+whole to the next only when less than half a page is left) and figures (the 120 dpi raster embedded as drawn, not
 resampled, scaled to the text width).
 Layout runs first, so the contents on page 1 carry page numbers. Every string is drawn
 literally (``parse_math=False``: a ``$`` in a campaign or engine name is not mathtext).
@@ -161,15 +162,17 @@ def _table_widths(t: Table, size: float) -> list[float]:
     scale = TEXT_W / (sum(want) * cw)
     widths = [w * cw * min(scale, 1.6) for w in want]
     # minimum widths: numeric columns hold their longest value whole, text columns their
-    # longest word (up to 14 characters), both with the longest header word (bold)
+    # longest word (up to 14 characters), both the longest header word (up to 12
+    # characters, by its bold glyph widths: the header is wrapped by them)
     minw = []
     for j in range(ncol):
-        hword = max((len(w) for w in t.columns[j].split()), default=0)
+        hw = max((text_width(w[:12], size, bold=True) for w in t.columns[j].split()),
+                 default=0.0)
         if align[j] == "r":
             longest = max([len(r[j]) for r in t.rows] + [0])
         else:
             longest = min(max([len(w) for r in t.rows for w in r[j].split()] + [0]), 14)
-        minw.append((max(longest, min(hword, 12) * BOLD) + 1.5) * cw + 0.06)
+        minw.append(max((longest + 1.5) * cw + 0.06, hw + 0.09))
     widths = [max(w, m) for w, m in zip(widths, minw)]
     tot = sum(widths)
     if tot > TEXT_W:
@@ -200,12 +203,23 @@ def _table_prep(t: Table):
     return size, lh, align, widths, head, hrows, cells, heights, head_h, cap, cap_h
 
 
-def _table_start_height(t: Table) -> float:
-    """Height [in] a table needs where it starts: whole when it fits on a page, else its
-    caption, header and first rows."""
+SPLIT_ROOM = 0.5
+"""A table that fits on a page moves whole to the next one only when less than this share
+of a page is left; with more room it starts here and breaks (its header repeated), rather
+than leave a half-empty page."""
+
+
+def _keep_whole(total: float, room: float) -> bool:
+    usable = PAGE_H - MARGIN_TOP - MARGIN_BOTTOM
+    return total <= usable and room < SPLIT_ROOM * usable
+
+
+def _table_start_height(t: Table, room: float) -> float:
+    """Height [in] a table needs where it starts (``room`` left on the page): whole when it
+    is kept whole (:func:`_keep_whole`), else its caption, header and first rows."""
     *_, cells, heights, head_h, cap, cap_h = _table_prep(t)
     total = cap_h + head_h + sum(heights)
-    if total <= PAGE_H - MARGIN_TOP - MARGIN_BOTTOM:
+    if _keep_whole(total, room):
         return total
     return cap_h + head_h + sum(heights[:MIN_TAIL_ROWS])
 
@@ -228,10 +242,9 @@ def _table(lay: _Layout, t: Table, after_heading: bool = False):
         lay.y += 0.05
 
     total = cap_h + head_h + sum(heights)
-    usable = PAGE_H - MARGIN_TOP - MARGIN_BOTTOM
-    # keep a table whole when it fits on a page and a split would be short
+    # keep a table whole when it fits on a page and little room is left here
     first = min(len(heights), MIN_TAIL_ROWS)
-    if total > lay.room and total <= usable and not after_heading:
+    if total > lay.room and _keep_whole(total, lay.room) and not after_heading:
         lay.new_page() if lay.y > MARGIN_TOP + 1e-9 else None
     else:
         lay.need(cap_h + head_h + sum(heights[:first]) + 0.02)
@@ -323,14 +336,14 @@ def _layout(doc: Document, anchors: list | None = None) -> tuple[list[list], dic
     pages_of: dict[str, int] = {}
     for s in doc.sections:
         size = FONT["h1"] - 1 if s.level == 1 else FONT["h2"]
-        if s.level == 1 and s.number != "1":
+        if s.level == 1:   # every section on a page of its own (the first after the contents)
             lay.new_page()
         first = s.blocks[0] if s.blocks else None
         if isinstance(first, Fig) and first.rgba is not None:   # keep heading with figure
             _w, fh, _c, ch = _figure_size(first)
             lay.need(_lh(size) * 1.5 + 0.3 + fh + ch)
         elif isinstance(first, Table):                        # ... or with its table
-            lay.need(min(_lh(size) * 1.5 + 0.3 + _table_start_height(first),
+            lay.need(min(_lh(size) * 1.5 + 0.3 + _table_start_height(first, lay.room),
                          PAGE_H - MARGIN_TOP - MARGIN_BOTTOM))
         else:
             lay.need(_lh(size) * 3)

@@ -136,7 +136,8 @@ def test_outline_hand_built(tmp_path, pdftohtml, pdftotext, pdfinfo):
     _pages, pages_of = _layout(doc)
     assert [p for _t, p, _d in items] == [pages_of[s.sid] for s in doc.sections]
     # the layout is what this test means to check: headings on several pages, children
-    assert len({p for _t, p, _d in items}) >= 4 and items[0][1] == 1
+    # (every section on a page of its own: the first right after the contents page)
+    assert len({p for _t, p, _d in items}) >= 4 and items[0][1] == 2
     assert [d for *_x, d in items] == [1, 2, 2, 1, 2, 1]
     data = out.read_bytes()
     assert b"/PageMode /UseOutlines" in data and data.count(b"%%EOF") == 2
