@@ -240,11 +240,16 @@ def _time_origin(data: CampaignData) -> str:
 
 
 # -- sections -------------------------------------------------------------------------------
+def _case_counts(data: CampaignData) -> tuple[int, int]:
+    """(cases done, cases failed) of the directory."""
+    failed = 0 if data.failures is None else int(data.failures["case_id"].nunique())
+    return len(data.case_ids_done()), failed
+
+
 def _provenance(doc, data: CampaignData, summary):
     sec = doc.section("provenance", "Provenance")
     rec = data.record
-    done = data.case_ids_done()
-    failed = 0 if data.failures is None else int(data.failures["case_id"].nunique())
+    done, failed = _case_counts(data)
     st = data.statistics_meta
     versions = rec.get("versions", {}) if isinstance(rec.get("versions"), dict) else {}
     rows = [
@@ -258,7 +263,7 @@ def _provenance(doc, data: CampaignData, summary):
         ("Seed", str(rec.get("seed", data.config.get("campaign", {}).get("seed", "—")))),
         ("Cases planned", integer(rec.get("cases", data.config.get("campaign", {})
                                           .get("cases")))),
-        ("Cases done", integer(len(done))),
+        ("Cases done", integer(done)),
         ("Cases failed", integer(failed)),
         ("Unit system", data.units or "—"),
         ("Vehicle model", _vehicle_text(data.config)),
@@ -1281,8 +1286,7 @@ def interface_table_rows(summary: pd.DataFrame, name: str) -> tuple[list, list[b
 def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
     """The campaign in three lines: what ran, the design rule, the flags."""
     rec, st = data.record, data.statistics_meta
-    done = len(data.case_ids_done())
-    failed = 0 if data.failures is None else int(data.failures["case_id"].nunique())
+    done, failed = _case_counts(data)
     planned = rec.get("cases", data.config.get("campaign", {}).get("cases"))
     title = data.event_label("title") or data.event
     first = (f"{data.name}: {title} campaign on {_vehicle_text(data.config)}; "
@@ -1409,10 +1413,16 @@ PEAK_PHASES = (("buildup", "Pad buildup (before release)"),
 ``reliftoff:k``): where each case's peak of a load falls."""
 
 
-def peak_phases(ext: pd.DataFrame, events: pd.DataFrame, side: str) -> pd.Series:
-    """The phase (a :data:`PEAK_PHASES` key) of each row's ``t_{side}`` in its case;
-    None where the case lacks a ``release`` or ``liftoff`` event."""
-    ev = events.pivot_table(index="case_id", columns="event", values="time", aggfunc="first")
+def event_times(events: pd.DataFrame) -> pd.DataFrame:
+    """events.parquet rows as one row per case, one column per event [s]."""
+    return events.pivot_table(index="case_id", columns="event", values="time",
+                              aggfunc="first")
+
+
+def peak_phases(ext: pd.DataFrame, ev: pd.DataFrame, side: str) -> pd.Series:
+    """The phase (a :data:`PEAK_PHASES` key) of each row's ``t_{side}`` in its case
+    (``ev``: :func:`event_times`); None where the case lacks a ``release`` or ``liftoff``
+    event."""
     if "release" not in ev.columns or "liftoff" not in ev.columns:
         return pd.Series([None] * len(ext), index=ext.index, dtype=object)
     cid = ext["case_id"].to_numpy()
@@ -1449,12 +1459,12 @@ def _peak_phase_table(doc, data: CampaignData, summary):
     ext = data.extrema_for(list(heads["item"]))
     if not len(ext):
         return
-    rows = []
+    rows, times = [], event_times(events)
     for i in heads.index:
         row = heads.loc[i]
         e = ext[ext["item"] == row["item"]]
         for side in I.sides_of(row["kind"], row):
-            ph = peak_phases(e, events, side)
+            ph = peak_phases(e, times, side)
             if ph.isna().all():
                 continue
             counts = ph.value_counts()

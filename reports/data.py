@@ -112,6 +112,7 @@ class CampaignData:
     combination_meta: dict = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     _summary: pd.DataFrame | None = None
+    _done: np.ndarray | None = None            # case_ids_done(), read once
 
     # -- provenance ---------------------------------------------------------------
     @property
@@ -208,10 +209,14 @@ class CampaignData:
         return ds.dataset([str(f) for f in files], format="parquet")
 
     def case_ids_done(self) -> np.ndarray:
-        if not self.extrema_files:
-            return np.array([], dtype=np.int64)
-        tab = self._dataset(self.extrema_files).to_table(columns=["case_id"])
-        return np.asarray(pc.unique(tab["case_id"]).to_numpy(zero_copy_only=False))
+        """The case ids with extrema (read once: a column of every extrema part)."""
+        if self._done is None:
+            if not self.extrema_files:
+                self._done = np.array([], dtype=np.int64)
+            else:
+                tab = self._dataset(self.extrema_files).to_table(columns=["case_id"])
+                self._done = np.asarray(pc.unique(tab["case_id"]).to_numpy(zero_copy_only=False))
+        return self._done
 
     def extrema_for(self, items) -> pd.DataFrame:
         """Long extrema rows (case_id, item, max, min, t_max, t_min) of ``items`` only."""

@@ -9,7 +9,7 @@ import pandas as pd
 
 from report_text import table_after
 
-from mcloads.reports.build import PEAK_PHASES, load_campaign, peak_phases
+from mcloads.reports.build import PEAK_PHASES, event_times, load_campaign, peak_phases
 from mcloads.reports.fmt import integer
 
 
@@ -20,7 +20,7 @@ def test_peak_phases_by_hand():
         columns=["case_id", "event", "time"])
     ext = pd.DataFrame({"case_id": [0, 0, 0, 1, 1, 1, 1, 2],
                         "t_max": [0.1, 0.85, 2.0, 0.7, 1.2, 1.3, 1.25, 0.1]})
-    got = peak_phases(ext, events, "max").tolist()
+    got = peak_phases(ext, event_times(events), "max").tolist()
     # release starts its phase; liftoff ends it; [recontact, re-liftoff) is recontact;
     # case 2 has no liftoff event: no phase
     assert got == ["buildup", "release", "free", "release", "recontact", "free",
