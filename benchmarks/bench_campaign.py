@@ -52,7 +52,7 @@ def run(cfg, out, workers, rss_probe=False):
             return super().run(*a, **kw)
 
     def hook(o):
-        n = len(set(o.extrema["case_id"])) + len(o.failures)
+        n = len(o.case_ids()) + len(o.case_ids("failures"))
         stamps.append((time.perf_counter(), n))
         if rss_probe and workers >= 1:
             from distributed import default_client

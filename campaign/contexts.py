@@ -9,10 +9,7 @@ from __future__ import annotations
 
 
 class ContextOutputs:
-    """Mixin: ``first_item``, ``extrema_units`` and ``write_static_outputs``."""
-
-    def first_item(self) -> str:
-        return str(self.items["item"].iloc[0])
+    """Mixin: ``extrema_units`` and ``write_static_outputs``."""
 
     def extrema_units(self) -> dict:
         return dict(zip(self.items["item"], self.items["unit"]))

@@ -66,15 +66,47 @@ class BatchContext(Protocol):
     def run_batch(self, case_ids: list[int]) -> "BatchOutput": ...
 
 
-@dataclass
 class BatchOutput:
-    """One batch's results: long extrema rows, event times, failures (case-id ordered)."""
+    """One batch's results: long extrema rows, event times, failures (case-id ordered).
 
-    batch: int
-    extrema: pd.DataFrame
-    events: pd.DataFrame
-    failures: pd.DataFrame
-    seconds: dict = field(default_factory=dict)
+    A batch run by :func:`run_batch` comes back *encoded* (``encoded``: its part files'
+    bytes and batch record, :func:`~mcloads.campaign.store.encode_batch`): the worker did
+    the Parquet encoding and hashing, the client only writes the bytes, and the frames are
+    decoded from them only when asked for (``extrema``, ``events``, ``failures``)."""
+
+    def __init__(self, batch: int, extrema: pd.DataFrame | None = None,
+                 events: pd.DataFrame | None = None, failures: pd.DataFrame | None = None,
+                 seconds: dict | None = None, encoded: dict | None = None):
+        self.batch = batch
+        self._frames = {"extrema": extrema, "events": events, "failures": failures}
+        self.seconds = {} if seconds is None else seconds
+        self.encoded = encoded
+
+    def _frame(self, kind: str) -> pd.DataFrame:
+        if self._frames[kind] is None and self.encoded is not None:
+            from .store import decode_part
+
+            self._frames[kind] = decode_part(self.encoded["parts"][kind])
+        return self._frames[kind]
+
+    extrema = property(lambda self: self._frame("extrema"))
+    events = property(lambda self: self._frame("events"))
+    failures = property(lambda self: self._frame("failures"))
+
+    def case_ids(self, kind: str = "extrema") -> list[int]:
+        """The case ids of the batch's ``kind`` rows (from the record when encoded)."""
+        if self.encoded is not None:
+            return list(self.encoded["record"]["parts"][kind]["case_ids"])
+        return sorted({int(c) for c in self._frame(kind)["case_id"]})
+
+    def encode(self, units: dict) -> "BatchOutput":
+        """Encode the frames (:func:`~mcloads.campaign.store.encode_batch`) and drop them:
+        what a task sends back is the bytes the client writes."""
+        from .store import encode_batch
+
+        self.encoded = encode_batch(self.extrema, self.events, self.failures, units)
+        self._frames = dict.fromkeys(self._frames)
+        return self
 
 
 def run_batch(context: BatchContext, batch: int, case_ids: list[int]) -> BatchOutput:
@@ -82,10 +114,16 @@ def run_batch(context: BatchContext, batch: int, case_ids: list[int]) -> BatchOu
 
     The task pins its own BLAS threads (one, :func:`blas_threads`): its bits never depend
     on how the worker was started (a ``dask worker --no-nanny`` lacks the nanny's
-    ``OPENBLAS_NUM_THREADS=1``)."""
+    ``OPENBLAS_NUM_THREADS=1``). A context with ``extrema_units`` (every event's) gets its
+    batch encoded here, on the worker (:meth:`BatchOutput.encode`)."""
     with blas_threads(1):
         out = context.run_batch(list(case_ids))
     out.batch = batch
+    units = getattr(context, "extrema_units", None)
+    if callable(units):
+        t0 = time.perf_counter()
+        out.encode(units())
+        out.seconds["encode"] = out.seconds.get("encode", 0.0) + time.perf_counter() - t0
     return out
 
 

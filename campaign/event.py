@@ -96,7 +96,7 @@ class Event:
     build_context : callable
         ``(cfg, fail_cases=()) -> context``: built once per campaign, shipped to every
         worker (``run_batch``, ``write_static_outputs``, ``run_case_histories``,
-        ``extrema_units``, ``first_item``, ``items``).
+        ``extrema_units``, ``items``).
     check_vehicle : callable, optional
         ``(vehicle, source) -> list of InputError``: what else it needs of a vehicle
         (liftoff: a launcher role with a contact stiffness).

@@ -280,11 +280,14 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
     def on_result(out: BatchOutput) -> bool:
         nonlocal stopped_at, stop_line
         with _store_errors(out_dir):
-            store.write_batch(out.batch, out.extrema, out.events, out.failures, units)
+            if out.encoded is not None:  # encoded by the worker: the client writes bytes
+                store.write_encoded(out.batch, out.encoded)
+            else:
+                store.write_batch(out.batch, out.extrema, out.events, out.failures, units)
         for k, v in out.seconds.items():
             timings[k] = timings.get(k, 0.0) + v
-        progress.update(len(set(out.extrema["case_id"])) + len(out.failures),
-                        failed=len(out.failures))
+        failed = len(out.case_ids("failures"))
+        progress.update(len(out.case_ids()) + failed, failed=failed)
         if after_write is not None:
             after_write(out)
         if stop is not None and stopped_at is None:
@@ -310,9 +313,9 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
             reporter.end()
     with _store_errors(out_dir):
         failures = store.gather_failures()
-        ext = store.read_extrema(items=[context.first_item()])
+        with_results = store.case_ids(("extrema",))  # the batch records: no part is read
     n_cases = cfg.cases if stopped_at is None else min(cfg.cases, stopped_at)
-    done = int(ext["case_id"][ext["case_id"] < n_cases].nunique()) if len(ext) else 0
+    done = sum(1 for c in with_results if c < n_cases)
     failures = failures[failures["case_id"] < n_cases] if len(failures) else failures
     return RunSummary(out_dir=out_dir, cases=n_cases, done=done, failed=len(failures),
                       stopped_at=stopped_at, stop_line=stop_line,

@@ -23,11 +23,10 @@ def campaign_status(out_dir: Path) -> list[str]:
     stopped = store.case_limit()  # an early stop: the campaign is the prefix [0, N_stop)
     if stopped is not None:
         total = min(total, stopped)
-    ext = store.read_extrema()
-    # resume works by case ids: count the ids of this campaign (an extension may be pending)
-    done = int(ext["case_id"][ext["case_id"] < total].nunique()) if len(ext) else 0
-    fails = store.read_failures()
-    failed = int((fails["case_id"] < total).sum()) if len(fails) else 0
+    # resume works by case ids: count the ids of this campaign (an extension may be pending).
+    # The ids come from the batch records: no part is read, whatever the number of cases
+    done = sum(1 for c in store.case_ids(("extrema",)) if c < total)
+    failed = sum(1 for c in store.case_ids(("failures",)) if c < total)
     finished = done + failed >= total
     lines = [
         f"campaign: {name}{'  (SMOKE RUN)' if meta.get('smoke') else ''}",
@@ -41,11 +40,10 @@ def campaign_status(out_dir: Path) -> list[str]:
     if stopped is not None:
         lines.append(f"early stop at N = {stopped}: {store.read_stop().get('reason', '')} "
                      f"(cases with id >= {stopped} are not part of the results)")
-    ev = store.read_events()
-    lift = ev[ev["event"] == "liftoff"]["time"] if len(ev) else []
-    if len(lift):
-        lines.append(f"liftoff time [s]: mean {lift.mean():.3f}, min {lift.min():.3f}, "
-                     f"max {lift.max():.3f}")
+    lift = store.event_times("liftoff")
+    if lift is not None:
+        lines.append(f"liftoff time [s]: mean {lift['mean']:.3f}, min {lift['min']:.3f}, "
+                     f"max {lift['max']:.3f}")
     lines += output_lines(out_dir, store, meta.get("config_hash"), done)
     return lines
 

@@ -452,10 +452,16 @@ class CampaignStore:
 
         The case ids come from the batch records (no part file is read); a part without a
         record (a directory written before records existed) is read, verified."""
+        return self.case_ids(("extrema", "failures"))
+
+    def case_ids(self, kinds=("extrema",)) -> set[int]:
+        """Case ids in the complete batches' parts of ``kinds`` (``"extrema"``: the cases
+        with results; ``"failures"``: the failed cases), from the batch records: the cost
+        is one small JSON file per batch, whatever the number of items."""
         done: set[int] = set()
         complete = self.completed_batches()
         damaged = []
-        for kind in ("extrema", "failures"):
+        for kind in kinds:
             for f in self._part_files(kind):
                 b = _part_number(f)
                 if b not in complete:
@@ -512,7 +518,7 @@ class CampaignStore:
             if "rows" in rec and table.num_rows != rec["rows"]:
                 return None, f"{table.num_rows} rows where {rec['rows']} were written"
             if "case_ids" in rec and "case_id" in table.column_names:
-                ids = sorted({int(c) for c in table.column("case_id").to_pylist()})
+                ids = np.unique(table.column("case_id").to_numpy()).tolist()
                 if ids != sorted(int(c) for c in rec["case_ids"]):
                     return None, "case ids differ from its batch record"
         return table, None
@@ -601,31 +607,27 @@ class CampaignStore:
 
     def write_batch(self, batch: int, extrema: pd.DataFrame, events: pd.DataFrame,
                     failures: pd.DataFrame, units: dict) -> None:
-        """Write one batch's parts; the extrema part last, as the completion marker.
+        """Write one batch's parts (:func:`encode_batch`, then :meth:`write_encoded`)."""
+        self.write_encoded(batch, encode_batch(extrema, events, failures, units))
+
+    def write_encoded(self, batch: int, encoded: dict) -> None:
+        """Write one batch encoded by :func:`encode_batch` (on a worker, or here): its
+        record, then its parts, the extrema part last, as the completion marker.
 
         When a write fails (disk full, permissions), the parts of this batch already written
         are removed before the error propagates, so the directory holds only complete
         batches.
         """
         written = []
-        parts = [(kind, table_bytes(df, meta), df)
-                 for kind, df, meta in (("events", events, {"units": {"time": "s"}}),
-                                        ("failures", failures, None),
-                                        ("extrema", extrema, {"units": units}))]
-        record = {"batch": int(batch), "parts": {
-            kind: {"rows": int(len(df)), "bytes": len(data),
-                   "sha256": hashlib.sha256(data).hexdigest(),
-                   "case_ids": sorted({int(c) for c in df["case_id"]})
-                   if "case_id" in df.columns else []}
-            for kind, data, df in parts}}
+        record = {"batch": int(batch), **encoded["record"]}
         record_bytes = json.dumps(record, sort_keys=True).encode()
         try:
-            for kind, data, _ in parts:
+            for kind in ("events", "failures", "extrema"):
                 if kind == "extrema":  # the record before the completion marker
                     atomic_write_bytes(self.record_path(batch), record_bytes)
                     written.append(self.record_path(batch))
                 path = self.part_path(kind, batch)
-                atomic_write_bytes(path, data)
+                atomic_write_bytes(path, encoded["parts"][kind])
                 written.append(path)
             self.refresh_lock()
         except BaseException:
@@ -680,6 +682,136 @@ class CampaignStore:
         if cases is not None:
             df = df[df["case_id"].isin([int(c) for c in cases])]
         return df.sort_values(["case_id", "item"], kind="mergesort").reset_index(drop=True)
+
+    def extrema_arrays(self, order=(), columns=("max", "min", "t_max", "t_min")):
+        """The extrema as dense ``(n_cases, n_items)`` arrays, streamed part by part.
+
+        Returns ``(case_ids, items, arrays, duplicates)``: the case ids with extrema,
+        ascending; the items present, those of ``order`` first in its order, then the rest
+        sorted by name; ``{column: float64 array}`` (NaN where a case lacks an item); the
+        number of repeated ``(case_id, item)`` rows left out (the first row in part order
+        is kept). The values are those of :meth:`read_extrema` pivoted, without its long
+        table: the memory is the dense arrays and one part at a time, which a 20,000-case
+        campaign of 1,178 items needs 0.75 GB for where the long table took several GB.
+        Each part is verified as :meth:`read_part` does.
+        """
+        files = self._part_files("extrema")
+        limit = self.case_limit()
+        ids: set[int] = set()
+        for f in files:  # the case ids from the batch records: no part read for them
+            rec = self.read_record(_part_number(f)).get("extrema")
+            if rec is None or "case_ids" not in rec:
+                ids = None
+                break
+            ids.update(int(c) for c in rec["case_ids"])
+        tables = {}
+        if ids is None:  # a directory written before batch records: read the ids once
+            ids = set()
+            for f in files:
+                tables[f] = self.read_part(f)
+                ids.update(tables[f].column("case_id").to_numpy().tolist())
+        if limit is not None:
+            ids = {c for c in ids if c < limit}
+        case_ids = np.array(sorted(ids), dtype=np.int64)
+        names = list(dict.fromkeys(str(n) for n in order))
+        index = {n: j for j, n in enumerate(names)}
+        cap = max(len(names), 1)
+
+        def alloc(n_cols):  # F-ordered, as the pivoted frame's to_numpy() gives
+            return np.full((n_cols, len(case_ids)), np.nan).T
+
+        arrays = {c: alloc(cap) for c in columns}
+        filled = np.zeros((len(case_ids), cap), dtype=bool)
+        duplicates = 0
+        damaged = []
+        for f in files:
+            table = tables.pop(f, None)
+            if table is None:
+                table, why = self._check_part(f)
+                if why is not None:
+                    damaged.append((f, why))
+                    continue
+            if damaged or not table.num_rows:
+                continue
+            cid = table.column("case_id").to_numpy()
+            keep = np.ones(len(cid), dtype=bool) if limit is None else cid < limit
+            item_col = table.column("item").combine_chunks()
+            if not pa.types.is_dictionary(item_col.type):
+                item_col = item_col.dictionary_encode()
+            local = [str(n) for n in item_col.dictionary.to_pylist()]
+            for n in local:
+                if n not in index:
+                    index[n] = len(names)
+                    names.append(n)
+            if len(names) > cap:  # an item the order did not name: widen the arrays
+                grow = max(len(names), 2 * cap) - cap
+                for c in columns:
+                    wider = alloc(cap + grow)
+                    wider[:, :cap] = arrays[c]
+                    arrays[c] = wider
+                filled = np.concatenate([filled, np.zeros((len(case_ids), grow), bool)], 1)
+                cap += grow
+            to_global = np.array([index[n] for n in local], dtype=np.int64)
+            cols = to_global[item_col.indices.to_numpy(zero_copy_only=False)]
+            rows = np.minimum(np.searchsorted(case_ids, cid), max(len(case_ids) - 1, 0))
+            keep &= case_ids[rows] == cid if len(case_ids) else False
+            flat = rows * cap + cols
+            first = np.zeros(len(cid), dtype=bool)  # the first row of each (case, item)
+            _, at = np.unique(np.where(keep, flat, -1), return_index=True)
+            first[at] = True
+            sel = keep & first
+            sel[sel] &= ~filled[rows[sel], cols[sel]]
+            duplicates += int(keep.sum() - sel.sum())
+            r, k = rows[sel], cols[sel]
+            filled[r, k] = True
+            for c in columns:
+                arrays[c][r, k] = table.column(c).to_numpy()[sel]
+        if damaged:
+            raise DamagedPartError(self.root, damaged)
+        present = filled[:, :len(names)].any(axis=0)
+        has_rows = filled.any(axis=1)
+        named = set(index) & {str(n) for n in order}
+        ordered = [j for j in range(len(names)) if present[j] and names[j] in named]
+        extra = sorted((j for j in range(len(names)) if present[j] and names[j] not in named),
+                       key=lambda j: names[j])
+        pick = ordered + extra
+        if pick != list(range(cap)) or not has_rows.all():
+            rows = np.flatnonzero(has_rows)
+            for c in columns:
+                sub = alloc(len(pick)) if len(rows) == len(case_ids) else \
+                    np.full((len(pick), len(rows)), np.nan).T
+                sub[:] = arrays[c][np.ix_(rows, pick)]
+                arrays[c] = sub
+            case_ids = case_ids[rows]
+        return case_ids, [names[j] for j in pick], arrays, duplicates
+
+    def event_times(self, event: str) -> dict | None:
+        """``{"n", "mean", "min", "max"}`` of one event's times [s] over the complete
+        batches (None when no case has it), from the batch records; a batch whose record
+        predates these summaries has its events part read (verified)."""
+        n, total, lo, hi = 0, 0.0, np.inf, -np.inf
+        limit = self.case_limit()
+        for b in sorted(self.completed_batches()):
+            path = self.record_path(b)
+            try:
+                rec = json.loads(path.read_bytes())
+            except (OSError, ValueError):
+                rec = None
+            summary = rec.get("event_times") if isinstance(rec, dict) else None
+            if limit is not None or not isinstance(summary, dict):
+                part = self.part_path("events", b)
+                if not part.exists():
+                    continue
+                df = self.read_part(part).to_pandas()
+                if limit is not None and len(df):
+                    df = df[df["case_id"] < limit]
+                summary = event_summary(df)
+            s = summary.get(event)
+            if isinstance(s, dict):
+                n += int(s["n"])
+                total += float(s["sum"])
+                lo, hi = min(lo, float(s["min"])), max(hi, float(s["max"]))
+        return None if n == 0 else {"n": n, "mean": total / n, "min": lo, "max": hi}
 
     def read_events(self) -> pd.DataFrame:
         df = self._read_parts("events")
@@ -776,6 +908,46 @@ def _lock_stale(held: dict) -> str | None:
         return (f"held by pid {pid} on host {host!r}, not refreshed for {age / 3600:.1f} h "
                 f"(> {STALE_LOCK_AGE_S / 3600:g} h)")
     return None
+
+
+def encode_batch(extrema: pd.DataFrame, events: pd.DataFrame, failures: pd.DataFrame,
+                 units: dict) -> dict:
+    """One batch's part files as bytes and its record (without the batch number):
+    ``{"parts": {kind: bytes}, "record": {"parts": {kind: {rows, bytes, sha256, case_ids}},
+    "event_times": ...}}``. A worker encodes its own batch (``dispatch.run_batch``), so the
+    client, which alone writes the directory, only writes bytes
+    (:meth:`CampaignStore.write_encoded`)."""
+    frames = {"events": (events, {"units": {"time": "s"}}), "failures": (failures, None),
+              "extrema": (extrema, {"units": units})}
+    parts = {kind: table_bytes(df, meta) for kind, (df, meta) in frames.items()}
+    record = {"parts": {
+        kind: {"rows": int(len(df)), "bytes": len(parts[kind]),
+               "sha256": hashlib.sha256(parts[kind]).hexdigest(),
+               "case_ids": np.unique(df["case_id"].to_numpy(dtype=np.int64)).tolist()
+               if "case_id" in df.columns else []}
+        for kind, (df, _) in frames.items()}, "event_times": event_summary(events)}
+    return {"parts": parts, "record": record}
+
+
+def decode_part(data: bytes) -> pd.DataFrame:
+    """A part file's bytes (:func:`encode_batch`) as the frame they encode."""
+    return pq.read_table(pa.BufferReader(data)).to_pandas()
+
+
+def event_summary(events: pd.DataFrame) -> dict:
+    """``{event: {"n", "sum", "min", "max"}}`` of a batch's event times [s] (the batch
+    record keeps it, so ``mcloads status`` reads no events part)."""
+    out = {}
+    if not len(events) or "event" not in events.columns:
+        return out
+    names = events["event"].to_numpy(dtype=object).astype(str)
+    times = events["time"].to_numpy(dtype=float)
+    for name in np.unique(names):
+        t = times[(names == name) & np.isfinite(times)]
+        if len(t):
+            out[str(name)] = {"n": int(len(t)), "sum": float(t.sum()), "min": float(t.min()),
+                              "max": float(t.max())}
+    return out
 
 
 def _part_number(path: Path) -> int:

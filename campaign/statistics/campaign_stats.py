@@ -17,6 +17,7 @@ statistics and a message in its ``warnings``. Column definitions: ``docs/statist
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 from concurrent.futures import ThreadPoolExecutor
@@ -670,11 +671,20 @@ def _os_exact_band(xs_sorted, n, m, level):
 
     ``P(X*_(m) <= x_(j)) = P(Binom(n, j/n) >= m)`` (Hutson & Ernst 2000).
     """
+    lo, hi = _os_band_ranks(int(n), int(m), float(level))
+    return xs_sorted[lo], xs_sorted[hi]
+
+
+@functools.lru_cache(maxsize=256)
+def _os_band_ranks(n: int, m: int, level: float) -> tuple[int, int]:
+    """The 0-based ranks of :func:`_os_exact_band`'s band: a function of (n, m, level)
+    only, so computed once per checkpoint for every item with n valid cases (the binomial
+    sf over n points was 60 % of the convergence table of a 20,000-case campaign)."""
     j = np.arange(1, n + 1)
     cdf = sps.binom.sf(m - 1, n, j / n)
     lo = int(np.searchsorted(cdf, (1 - level) / 2))
     hi = int(np.searchsorted(cdf, (1 + level) / 2))
-    return xs_sorted[min(lo, n - 1)], xs_sorted[min(hi, n - 1)]
+    return min(lo, n - 1), min(hi, n - 1)
 
 
 DESIGN_BOOT = 40
@@ -1131,24 +1141,16 @@ def _compute_campaign_statistics(out_dir, p: float | None = None, confidence: fl
     p_ell = float(ellipse_probability if ellipse_probability is not None else P_ELLIPSE_DEFAULT)
     general: list[str] = []
 
-    ext = store.read_extrema()
-    dup = ext.duplicated(["case_id", "item"], keep="first")
-    if dup.any():
-        general.append(f"{int(dup.sum())} duplicate (case_id, item) extrema rows ignored (first kept)")
-        ext = ext[~dup]
     meta_items = _read_items(out_dir)
-    present = sorted(ext["item"].unique()) if len(ext) else []
-    if meta_items is not None:
-        order = [n for n in meta_items["name"] if n in set(present)]
-        items = order + [n for n in present if n not in set(order)]
-    else:
-        items = present
-    if len(ext):
-        wide = ext.pivot(index="case_id", columns="item", values=["max", "min", "t_max", "t_min"]).sort_index()
-        case_ids = wide.index.to_numpy()
-        get = lambda col: wide[col].reindex(columns=items).to_numpy(dtype=float)  # noqa: E731
-        X = {"max": get("max"), "min": get("min")}
-        T = {"max": get("t_max"), "min": get("t_min")}
+    # dense (case x item) arrays streamed part by part: no long table of every row
+    case_ids, items, arr, dup = store.extrema_arrays(
+        order=list(meta_items["name"]) if meta_items is not None else ())
+    if dup:
+        general.append(f"{dup} duplicate (case_id, item) extrema rows ignored (first kept)")
+    if len(case_ids):
+        X = {"max": arr["max"], "min": arr["min"]}
+        T = {"max": arr["t_max"], "min": arr["t_min"]}
+        del arr
     else:
         general.append("no completed batches: nothing to do")
         case_ids = np.array([], dtype=np.int64)
