@@ -383,8 +383,12 @@ def filliben_positions(n_rows: int, n: np.ndarray) -> np.ndarray:
 
 
 def ppcc(family, xs, n, th):
-    """Probability-plot correlation coefficient of sorted data against fitted quantiles."""
-    q = _quantile(family, filliben_positions(xs.shape[0], n), th)
+    """Probability-plot correlation coefficient of sorted data against fitted quantiles.
+
+    Every array is column-major, as ``xs`` is, so each item's sums run along its own column
+    in one order whatever the other items (the positions' broadcast gave a row-major array,
+    whose sums numpy ordered by the number of items: the last bits moved with it)."""
+    q = _quantile(family, np.asfortranarray(filliben_positions(xs.shape[0], n)), th)
     ok = np.isfinite(xs) & np.isfinite(q)
     k = ok.sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -481,12 +485,67 @@ def fit_family(family: str, x, p: float = P_DEFAULT, prepared: _Prepared | None 
                      out["quantile"], p, warn)
 
 
-def fit_all(x, p: float = P_DEFAULT, families=FAMILIES) -> dict[str, FitResult]:
+FIT_CHUNK = 16
+"""Items fitted per pass by :func:`fit_all`: its temporaries (sorted data, masks, the
+scores and the Hessian's trial gradients, each ``(n_cases, items)``) are those of one chunk
+that stays in cache, not of every item. 20,000 cases x 128 items: 9.35 s at once, 4.64 s
+in chunks of 16 (6.28 s at 32, 5.39 s at 8); a 20,000-case campaign of 1,100 distinct
+items peaked at 7.5 GB fitted at once, 3 GB in chunks."""
+
+
+def fit_all(x, p: float = P_DEFAULT, families=FAMILIES,
+            chunk: int | None = FIT_CHUNK) -> dict[str, FitResult]:
     """Fit every family in ``families`` to every item; returns ``{family: FitResult}``.
 
     Data-screening warnings (N < 3, zero variance, NaN) are attached once, to the first
-    family's result.
+    family's result. The items are fitted ``chunk`` at a time (None: all at once); every
+    operation is per item (reductions along cases, per-item Newton iterations and 3x3
+    solves), so the results are the same bits whatever the chunk.
     """
+    a, _ = as_2d(x)
+    if chunk is None or a.shape[1] <= chunk:
+        return _fit_all(a, p, families)
+    pieces = [(j, _fit_all(a[:, j:k], p, families)) for j, k in chunk_bounds(a.shape[1], chunk)]
+    return _merge_chunks(pieces, families)
+
+
+def chunk_bounds(n_items: int, chunk: int = FIT_CHUNK) -> list[tuple[int, int]]:
+    """``[(start, stop), ...]`` of ``chunk`` items, none of one item when there are more:
+    numpy sums a single column pairwise but the columns of a wider row-major array one
+    row after another, so a lone last item would change the last bits of its starting
+    values (L-moments) and goodness-of-fit sums; it joins the chunk before it."""
+    bounds = [(j, min(j + chunk, n_items)) for j in range(0, n_items, chunk)]
+    if len(bounds) > 1 and bounds[-1][1] - bounds[-1][0] == 1:
+        bounds[-2:] = [(bounds[-2][0], n_items)]
+    return bounds
+
+
+def _merge_chunks(pieces, families) -> dict[str, FitResult]:
+    """One ``{family: FitResult}`` from ``[(first item, {family: FitResult}), ...]``."""
+    if len(pieces) == 1 and pieces[0][0] == 0:
+        return pieces[0][1]
+    out = {}
+    for fam in families:
+        parts = [(j, fits[fam]) for j, fits in pieces]
+        first = parts[0][1]
+        cat = lambda name: np.concatenate([getattr(r, name) for _, r in parts])  # noqa: E731
+        out[fam] = FitResult(
+            fam, {k: np.concatenate([r.params[k] for _, r in parts]) for k in first.params},
+            cat("n"), cat("loglik"), cat("aic"), cat("ad"), cat("ppcc"), cat("quantile"),
+            first.p, [_shift_item(m, j) for j, r in parts for m in r.warnings])
+    return out
+
+
+def _shift_item(message: str, offset: int) -> str:
+    """An ``"item j: ..."`` message of a chunk starting at ``offset``, renumbered."""
+    if offset and message.startswith("item "):
+        head, sep, rest = message[5:].partition(":")
+        if sep and head.isdigit():
+            return f"item {int(head) + offset}:{rest}"
+    return message
+
+
+def _fit_all(x, p, families) -> dict[str, FitResult]:
     pr = prepare(x)
     fits = {f: fit_family(f, x, p, prepared=pr) for f in families}
     first = next(iter(fits.values()))
@@ -578,7 +637,9 @@ def fit_maxima_minima(x_max, x_min, p: float = P_DEFAULT, families=FAMILIES,
     side (numpy releases the GIL in its array loops; the Newton steps' Python and small
     arrays hold it: 1.16-1.29x on the default campaign's 2,000 x 1,500 panel, two cores,
     benchmarks/README.md). The two sides share no data and every operation is the serial
-    one, so the bits are the same either way.
+    one, so the bits are the same either way. (Two spawned processes fitting the chunks
+    of both sides measured the same as the two threads on this 2-core machine, 38.5 s
+    against 37.2 s for 20,000 cases x 384 items, so there are none.)
     """
     neg = -np.asarray(x_min, dtype=float)
     if concurrent:

@@ -1,0 +1,74 @@
+"""The fits of a large campaign in item chunks (issue 18, item 7): the same bits as
+fitting every item at once, warnings renumbered."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from mcloads.campaign.statistics import fits as fits_mod
+from mcloads.campaign.statistics.fits import FAMILIES, fit_all
+
+FIELDS = ("n", "loglik", "aic", "ad", "ppcc", "quantile")
+
+
+def _panel(n_cases=300, n_items=300, seed=7):
+    """Columns from every family's law (and shifted / scaled), plus the screened cases: a
+    zero-variance column, one with 2 valid cases, one with missing cases, negative data."""
+    rng = np.random.default_rng(seed)
+    laws = [stats.norm(), stats.lognorm(0.5), stats.gumbel_r(), stats.genextreme(-0.2),
+            stats.genextreme(0.2), stats.weibull_min(2.0)]
+    cols = []
+    for j in range(n_items):
+        x = laws[j % len(laws)].rvs(size=n_cases, random_state=rng)
+        cols.append(x * (1 + j % 5) - 40.0 * (j % 3))
+    x = np.asfortranarray(np.column_stack(cols))  # column-major, as the campaign reader gives
+    x[:, 3] = 2.5
+    x[2:, 130] = np.nan
+    x[:17, 250] = np.nan
+    return x
+
+
+def _assert_same_fits(a, b):
+    for fam in a:
+        for k in a[fam].params:
+            np.testing.assert_array_equal(a[fam].params[k], b[fam].params[k], err_msg=f"{fam} {k}")
+        for k in FIELDS:
+            np.testing.assert_array_equal(getattr(a[fam], k), getattr(b[fam], k),
+                                          err_msg=f"{fam} {k}")
+        assert sorted(a[fam].warnings) == sorted(b[fam].warnings), fam
+
+
+@pytest.mark.parametrize("chunk", [7, 128, 299])  # 299: a lone last item joins the chunk
+def test_chunked_fits_are_the_same_bits(chunk):
+    x = _panel()
+    whole = fit_all(x, chunk=None)
+    _assert_same_fits(whole, fit_all(x, chunk=chunk))
+    # the screened items keep their own numbers in the messages
+    first = next(iter(whole.values())).warnings
+    assert "item 3: zero variance over 300 cases; not fitted" in first
+    assert "item 130: N=2 < 3 valid cases; not fitted" in first
+    assert "item 250: 17 missing (NaN) case(s) ignored" in first
+
+
+def test_chunk_bounds_never_leave_one_item_alone():
+    assert fits_mod.chunk_bounds(257, 128) == [(0, 128), (128, 257)]
+    assert fits_mod.chunk_bounds(258, 128) == [(0, 128), (128, 256), (256, 258)]
+    assert fits_mod.chunk_bounds(1, 128) == [(0, 1)]
+    assert fits_mod.chunk_bounds(128, 128) == [(0, 128)]
+
+
+def test_ppcc_of_an_item_does_not_depend_on_the_other_items():
+    """Each item's ppcc sums run along its own column: the same bits in a panel of 2 and
+    of 300 (before, row-major positions gave sums that numpy ordered by the panel's width:
+    15 of these 400 items moved in the last bits)."""
+    rng = np.random.default_rng(0)
+    x = np.asfortranarray(np.sort(rng.gumbel(size=(3000, 400)), axis=0))
+    n = np.full(x.shape[1], x.shape[0])
+    th = (x.mean(axis=0), x.std(axis=0))
+    wide = fits_mod.ppcc("normal", x, n, th)
+    for a, b in ((0, 2), (0, 128), (128, 256), (384, 400)):
+        some = fits_mod.ppcc("normal", np.asfortranarray(x[:, a:b]), n[a:b],
+                             tuple(t[a:b] for t in th))
+        np.testing.assert_array_equal(some, wide[a:b])
