@@ -184,7 +184,7 @@ def components_from_speed_direction(speed, direction_rad) -> tuple[np.ndarray, n
 
 # Reading ---------------------------------------------------------------------------------
 def _parse_header_cell(cell: str, where: str, problems: Problems):
-    """``"altitude [m]"`` / ``"altitude_ft"`` -> (quantity, unit) or None."""
+    """``"altitude [m]"`` / ``"altitude_ft"`` -> (quantity, SI factor, unit) or None."""
     text = cell.strip()
     m = re.fullmatch(r"([A-Za-z]+)\s*\[\s*([^\]]+?)\s*\]", text)
     if m:
@@ -208,7 +208,7 @@ def _parse_header_cell(cell: str, where: str, problems: Problems):
         problems.add(where, f"a unit of a {_DIMENSION[quantity]} for {quantity!r}", unit,
                      detail=str(err))
         return None
-    return quantity, factor
+    return quantity, factor, unit
 
 
 def read_text_file(path, what: str = "CSV file") -> str:
@@ -254,18 +254,19 @@ def _read_lines(path: Path):
 
 
 def _columns(header, name, problems):
-    """Map quantity -> (column index, SI factor) from the header; checks the column set."""
+    """Map quantity -> (column index, SI factor, unit as written) from the header; checks
+    the column set."""
     lineno, cells = header
     cols = {}
     for j, cell in enumerate(cells):
         parsed = _parse_header_cell(cell, f"{name} line {lineno} column {j + 1}", problems)
         if parsed is None:
             continue
-        q, f = parsed
+        q, f, unit = parsed
         if q in cols:
             problems.add(f"{name} line {lineno} column {j + 1}", "each quantity once", cell,
                          detail="duplicate column")
-        cols[q] = (j, f)
+        cols[q] = (j, f, unit)
     have = set(cols)
     if problems.errors:
         return None
@@ -282,14 +283,14 @@ def _columns(header, name, problems):
 
 def _values(rows, cols, name, problems) -> dict:
     """Numbers of every column (SI), checked for count, format and NaN, with line numbers."""
-    width = max(j for j, _ in cols.values()) + 1
+    width = max(j for j, _, _ in cols.values()) + 1
     out = {q: np.empty(len(rows)) for q in cols}
     for i, (lineno, cells) in enumerate(rows):
         if len(cells) < width:
             problems.add(f"{name} line {lineno}", f"{width} comma-separated values",
                          ",".join(cells), detail="missing values")
             continue
-        for q, (j, f) in cols.items():
+        for q, (j, f, _) in cols.items():
             text = cells[j].strip()
             try:
                 x = float(text)
@@ -305,24 +306,33 @@ def _values(rows, cols, name, problems) -> dict:
     return out
 
 
-def _check_profile(vals, rows, name, problems) -> None:
+def _check_profile(vals, rows, cols, name, problems) -> None:
+    """Altitudes strictly increasing, speeds >= 0 and physical; every value quoted as the
+    file writes it (its number in its column's unit), the limit in that unit too."""
     lines = [r[0] for r in rows]
     alt = vals["altitude"]
+    _, f_alt, u_alt = cols["altitude"]
     for i in np.flatnonzero(np.diff(alt) <= 0)[:5]:
         problems.add(f"{name} line {lines[i + 1]} (altitude)",
-                     f"an altitude above the previous line's {alt[i]:g} m (strictly increasing)",
-                     float(alt[i + 1]),
+                     f"an altitude above the previous line's {alt[i] / f_alt:g} {u_alt} "
+                     "(strictly increasing)", f"{alt[i + 1] / f_alt:g} {u_alt}",
                      detail=f"{'repeated' if alt[i + 1] == alt[i] else 'unsorted'} altitude")
     if "speed" in vals:
         speed = vals["speed"]
+        _, f_sp, u_sp = cols["speed"]
         for i in np.flatnonzero(speed < 0)[:5]:
-            problems.add(f"{name} line {lines[i]} (speed)", "a speed >= 0", float(speed[i]))
+            problems.add(f"{name} line {lines[i]} (speed)", "a speed >= 0",
+                         f"{speed[i] / f_sp:g} {u_sp}")
     else:
         speed = np.hypot(vals["u"], vals["v"])
+        _, f_sp, u_sp = cols["u"]
     for i in np.flatnonzero(np.abs(speed) >= MAX_SPEED_M_S)[:5]:
+        shown = (f"{speed[i] / f_sp:.4g} {u_sp}" if "speed" in vals else
+                 f"u = {vals['u'][i] / f_sp:.4g}, v = {vals['v'][i] / cols['v'][1]:.4g} "
+                 f"({float(speed[i]) / f_sp:.4g} {u_sp} in all)")
         problems.add(f"{name} line {lines[i]} (speed)",
-                     f"a wind speed below {MAX_SPEED_M_S:g} m/s (physical range)",
-                     f"{float(speed[i]):.4g} m/s")
+                     f"a wind speed below {MAX_SPEED_M_S / f_sp:.4g} {u_sp} "
+                     f"({MAX_SPEED_M_S:g} m/s, physical range)", shown)
 
 
 def read_sounding(path, system: UnitSystem | str = "m-N-s", *,
@@ -364,7 +374,7 @@ def read_sounding(path, system: UnitSystem | str = "m-N-s", *,
                          detail="header only" if not rows else None)
     vals = _values(rows, cols, name, problems)
     problems.raise_if_any()
-    _check_profile(vals, rows, name, problems)
+    _check_profile(vals, rows, cols, name, problems)
     problems.raise_if_any()
     if "u" in vals:
         u, v = vals["u"], vals["v"]

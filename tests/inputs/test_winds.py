@@ -62,6 +62,29 @@ def test_bad_sounding_names_file_and_line(tmp_path, text, where, what):
     assert "bad_sounding.csv" in msg and where in msg and what in msg, msg
 
 
+@pytest.mark.parametrize("text, quoted, not_quoted", [
+    # altitude in ft: the previous line's 1000 ft and the found 900 ft, not 304.8 / 274.32 m
+    ("altitude_ft,speed_kt,direction_deg\n0,10,270\n1000,20,270\n900,20,270\n",
+     ["previous line's 1000 ft", "found '900 ft'"], ["304.8", "274.3"]),
+    # 400 kt where the limit is 150 m/s = 291.6 kt
+    ("altitude_ft,speed_kt,direction_deg\n0,10,270\n1000,400,270\n",
+     ["400 kt", "291.6 kt", "150 m/s"], ["205.8"]),
+    ("altitude [ft],speed [kt],direction [deg]\n0,-3,270\n1000,20,270\n",
+     ["found '-3 kt'"], ["-1.54"]),
+    ("altitude [m],u [ft/s],v [ft/s]\n0,1,1\n25,600,0\n", ["u = 600", "ft/s"], ["182.9"]),
+])
+def test_sounding_messages_quote_the_file_units(tmp_path, text, quoted, not_quoted):
+    """A sounding's errors quote its values as the file writes them (issue 18), not after
+    the conversion to SI."""
+    with pytest.raises(InputError) as exc:
+        winds.read_sounding(write(tmp_path, text, "ft_sounding.csv"))
+    msg = str(exc.value)
+    for q in quoted:
+        assert q in msg, msg
+    for q in not_quoted:
+        assert q not in msg, msg
+
+
 def test_bad_sounding_in_database_fails_parse(tmp_path):
     """A bad file in a campaign's database is reported while the config is parsed."""
     db = tmp_path / "db"
