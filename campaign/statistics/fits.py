@@ -300,9 +300,9 @@ def l_moments(xs: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     nn = n[None, :].astype(float)
     v = np.where(j <= nn, np.nan_to_num(xs), 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        b0 = v.sum(axis=0) / n
-        b1 = (v * (j - 1) / (nn - 1)).sum(axis=0) / n
-        b2 = (v * (j - 1) * (j - 2) / ((nn - 1) * (nn - 2))).sum(axis=0) / n
+        b0 = _row_sums(v) / n
+        b1 = _row_sums(v * (j - 1) / (nn - 1)) / n
+        b2 = _row_sums(v * (j - 1) * (j - 2) / ((nn - 1) * (nn - 2))) / n
         l2 = 2 * b1 - b0
         t3 = (6 * b2 - 6 * b1 + b0) / l2
     return b0, l2, t3
@@ -365,12 +365,26 @@ def anderson_darling(family, xs, n, th):
     """A^2 = -n - (1/n) sum_j [(2j-1) ln F(x_(j)) + (2n-2j+1) ln(1 - F(x_(j)))], per item.
 
     ``xs`` sorted ascending along cases with NaN last; ``n`` valid cases per item.
+
+    The terms are summed by :func:`_row_sums`, so an item's value does not depend on how
+    many items are computed beside it.
     """
     j = np.arange(1, xs.shape[0] + 1)[:, None].astype(float)
     lf, ls = _logcdf_logsf(family, xs, th)
     lf, ls = np.maximum(lf, -745.0), np.maximum(ls, -745.0)
     terms = np.where(j <= n, (2 * j - 1) * lf + (2 * n - 2 * j + 1) * ls, 0.0)
-    return -n - terms.sum(axis=0) / n
+    return -n - _row_sums(terms) / n
+
+
+def _row_sums(a: np.ndarray) -> np.ndarray:
+    """``a.sum(axis=0)`` of a row-major ``(n_cases, n_items)`` array, one row added after
+    another for every item: what numpy does for two items or more, and also for a lone
+    item (which numpy would sum pairwise, changing its last bits: a chunk of the fits in
+    which a family fits one item only, e.g. the lognormal beside items with values <= 0)."""
+    a = np.ascontiguousarray(a)
+    if a.ndim == 2 and a.shape[1] == 1:
+        return np.ascontiguousarray(np.repeat(a, 2, axis=1)).sum(axis=0)[:1]
+    return a.sum(axis=0)
 
 
 def filliben_positions(n_rows: int, n: np.ndarray) -> np.ndarray:
@@ -485,31 +499,44 @@ def fit_family(family: str, x, p: float = P_DEFAULT, prepared: _Prepared | None 
                      out["quantile"], p, warn)
 
 
+FIT_CHUNK_VALUES = 320_000
+"""Data values (cases x items) fitted per pass by :func:`fit_all`: its temporaries (sorted
+data, masks, the scores and the Hessian's trial gradients, each ``(n_cases, items)``) are
+those of one chunk that stays in cache, not of every item. 20,000 cases x 128 items: 9.35
+s at once, 4.64 s in chunks of 16 (6.28 s at 32, 5.39 s at 8); 2,000 cases x 1,100 items:
+10.1 s at once, 2.9-4.4 s in chunks of 80-160; a 20,000-case campaign of 1,100 distinct
+items peaked at 7.5 GB fitted at once, 3 GB in chunks. Small campaigns fit at once (each
+chunk costs its Python overhead: 16 cases x 1,100 items took 0.49 s at once, 5.8 s in
+chunks of 16)."""
 FIT_CHUNK = 16
-"""Items fitted per pass by :func:`fit_all`: its temporaries (sorted data, masks, the
-scores and the Hessian's trial gradients, each ``(n_cases, items)``) are those of one chunk
-that stays in cache, not of every item. 20,000 cases x 128 items: 9.35 s at once, 4.64 s
-in chunks of 16 (6.28 s at 32, 5.39 s at 8); a 20,000-case campaign of 1,100 distinct
-items peaked at 7.5 GB fitted at once, 3 GB in chunks."""
+"""The fewest items per chunk (:func:`fit_chunk`)."""
+
+
+def fit_chunk(n_cases: int) -> int:
+    """Items per pass of :func:`fit_all` for ``n_cases`` cases: :data:`FIT_CHUNK_VALUES`
+    values, at least :data:`FIT_CHUNK` items."""
+    return max(FIT_CHUNK, FIT_CHUNK_VALUES // max(int(n_cases), 1))
 
 
 def fit_all(x, p: float = P_DEFAULT, families=FAMILIES,
-            chunk: int | None = FIT_CHUNK) -> dict[str, FitResult]:
+            chunk: int | str | None = "auto") -> dict[str, FitResult]:
     """Fit every family in ``families`` to every item; returns ``{family: FitResult}``.
 
     Data-screening warnings (N < 3, zero variance, NaN) are attached once, to the first
-    family's result. The items are fitted ``chunk`` at a time (None: all at once); every
-    operation is per item (reductions along cases, per-item Newton iterations and 3x3
-    solves), so the results are the same bits whatever the chunk.
+    family's result. The items are fitted ``chunk`` at a time (``"auto"``:
+    :func:`fit_chunk` of the number of cases; None: all at once); every operation is per
+    item (reductions along cases, per-item Newton iterations and 3x3 solves), so the
+    results are the same bits whatever the chunk.
     """
     a, _ = as_2d(x)
+    chunk = fit_chunk(a.shape[0]) if chunk == "auto" else chunk
     if chunk is None or a.shape[1] <= chunk:
         return _fit_all(a, p, families)
     pieces = [(j, _fit_all(a[:, j:k], p, families)) for j, k in chunk_bounds(a.shape[1], chunk)]
     return _merge_chunks(pieces, families)
 
 
-def chunk_bounds(n_items: int, chunk: int = FIT_CHUNK) -> list[tuple[int, int]]:
+def chunk_bounds(n_items: int, chunk: int) -> list[tuple[int, int]]:
     """``[(start, stop), ...]`` of ``chunk`` items, none of one item when there are more:
     numpy sums a single column pairwise but the columns of a wider row-major array one
     row after another, so a lone last item would change the last bits of its starting

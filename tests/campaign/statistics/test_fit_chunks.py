@@ -24,9 +24,10 @@ def _panel(n_cases=300, n_items=300, seed=7):
         x = laws[j % len(laws)].rvs(size=n_cases, random_state=rng)
         cols.append(x * (1 + j % 5) - 40.0 * (j % 3))
     x = np.asfortranarray(np.column_stack(cols))  # column-major, as the campaign reader gives
-    x[:, 3] = 2.5
-    x[2:, 130] = np.nan
-    x[:17, 250] = np.nan
+    if n_items > 250:
+        x[:, 3] = 2.5
+        x[2:, 130] = np.nan
+        x[:17, 250] = np.nan
     return x
 
 
@@ -52,11 +53,35 @@ def test_chunked_fits_are_the_same_bits(chunk):
     assert "item 250: 17 missing (NaN) case(s) ignored" in first
 
 
+def test_a_chunk_with_one_fittable_item_gives_the_same_bits():
+    """Within a chunk a family may fit one item only (the lognormal: the others have
+    values <= 0); its goodness of fit and starting values are the same bits as among many
+    (160 cases of the default campaign gave 2 lognormal A^2 values apart in the last bit
+    between chunks of 16 and all at once, before the sums were column-major)."""
+    x = _panel(n_cases=160, n_items=64, seed=11)
+    x[:, :32] = np.abs(x[:, :32]) + 1.0  # positive: lognormal-fittable
+    x[:, 32:] -= 1e3  # negative: not
+    perm = np.r_[np.arange(32, 47), 0, np.arange(47, 64), np.arange(1, 32)]
+    y = np.asfortranarray(x[:, perm])  # chunk 1 of 16: fifteen negative items and one
+    whole = fit_all(y, chunk=None)
+    _assert_same_fits(whole, fit_all(y, chunk=16))
+    _assert_same_fits(whole, fit_all(y, chunk=5))
+
+
 def test_chunk_bounds_never_leave_one_item_alone():
     assert fits_mod.chunk_bounds(257, 128) == [(0, 128), (128, 257)]
     assert fits_mod.chunk_bounds(258, 128) == [(0, 128), (128, 256), (256, 258)]
     assert fits_mod.chunk_bounds(1, 128) == [(0, 1)]
     assert fits_mod.chunk_bounds(128, 128) == [(0, 128)]
+
+
+def test_chunk_width_follows_the_number_of_cases():
+    assert fits_mod.fit_chunk(20_000) == 16  # the measured best of 8, 16, 32, 128
+    assert fits_mod.fit_chunk(2_000) == 160
+    assert fits_mod.fit_chunk(16) == 20_000  # a smoke campaign: every item at once
+    x = _panel(n_cases=300, n_items=300)
+    _assert_same_fits(fit_all(x, chunk=None), fit_all(x))  # "auto": 1,066 items, at once
+    _assert_same_fits(fit_all(x, chunk=None), fit_all(x, chunk=fits_mod.fit_chunk(20_000)))
 
 
 def test_ppcc_of_an_item_does_not_depend_on_the_other_items():
