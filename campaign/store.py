@@ -485,15 +485,16 @@ class CampaignStore:
     def read_record(self, batch: int) -> dict:
         """``{kind: {"rows", "bytes", "sha256", "case_ids"}}`` of a batch ({} without a
         record: a directory written before records, or a record that is unreadable)."""
-        path = self.record_path(batch)
+        parts = self._record(batch).get("parts")
+        return parts if isinstance(parts, dict) else {}
+
+    def _record(self, batch: int) -> dict:
+        """The whole batch record (``{}`` when missing or unreadable)."""
         try:
-            rec = json.loads(path.read_bytes())
-        except FileNotFoundError:
-            return {}
+            rec = json.loads(self.record_path(batch).read_bytes())
         except (OSError, ValueError):
             return {}
-        parts = rec.get("parts") if isinstance(rec, dict) else None
-        return parts if isinstance(parts, dict) else {}
+        return rec if isinstance(rec, dict) else {}
 
     def _check_part(self, path: Path, columns=None, record: dict | None = None):
         """``(table, None)`` or ``(None, reason)`` for one part file."""
@@ -792,12 +793,7 @@ class CampaignStore:
         n, total, lo, hi = 0, 0.0, np.inf, -np.inf
         limit = self.case_limit()
         for b in sorted(self.completed_batches()):
-            path = self.record_path(b)
-            try:
-                rec = json.loads(path.read_bytes())
-            except (OSError, ValueError):
-                rec = None
-            summary = rec.get("event_times") if isinstance(rec, dict) else None
+            summary = self._record(b).get("event_times")
             if limit is not None or not isinstance(summary, dict):
                 part = self.part_path("events", b)
                 if not part.exists():
