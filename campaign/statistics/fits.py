@@ -537,14 +537,9 @@ def fit_all(x, p: float = P_DEFAULT, families=FAMILIES,
 
 
 def chunk_bounds(n_items: int, chunk: int) -> list[tuple[int, int]]:
-    """``[(start, stop), ...]`` of ``chunk`` items, none of one item when there are more:
-    numpy sums a single column pairwise but the columns of a wider row-major array one
-    row after another, so a lone last item would change the last bits of its starting
-    values (L-moments) and goodness-of-fit sums; it joins the chunk before it."""
-    bounds = [(j, min(j + chunk, n_items)) for j in range(0, n_items, chunk)]
-    if len(bounds) > 1 and bounds[-1][1] - bounds[-1][0] == 1:
-        bounds[-2:] = [(bounds[-2][0], n_items)]
-    return bounds
+    """``[(start, stop), ...]`` of ``chunk`` items (the last may be shorter, one item
+    included: its sums are those of a wider chunk, :func:`_row_sums`)."""
+    return [(j, min(j + chunk, n_items)) for j in range(0, n_items, chunk)]
 
 
 def _merge_chunks(pieces, families) -> dict[str, FitResult]:

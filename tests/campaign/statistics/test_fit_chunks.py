@@ -41,7 +41,7 @@ def _assert_same_fits(a, b):
         assert sorted(a[fam].warnings) == sorted(b[fam].warnings), fam
 
 
-@pytest.mark.parametrize("chunk", [7, 128, 299])  # 299: a lone last item joins the chunk
+@pytest.mark.parametrize("chunk", [7, 128, 299])  # 299: a lone last item
 def test_chunked_fits_are_the_same_bits(chunk):
     x = _panel()
     whole = fit_all(x, chunk=None)
@@ -68,9 +68,9 @@ def test_a_chunk_with_one_fittable_item_gives_the_same_bits():
     _assert_same_fits(whole, fit_all(y, chunk=5))
 
 
-def test_chunk_bounds_never_leave_one_item_alone():
-    assert fits_mod.chunk_bounds(257, 128) == [(0, 128), (128, 257)]
-    assert fits_mod.chunk_bounds(258, 128) == [(0, 128), (128, 256), (256, 258)]
+def test_chunk_bounds_cover_every_item_once():
+    # a lone last item is a chunk of its own: test_chunked_fits_are_the_same_bits[299]
+    assert fits_mod.chunk_bounds(257, 128) == [(0, 128), (128, 256), (256, 257)]
     assert fits_mod.chunk_bounds(1, 128) == [(0, 1)]
     assert fits_mod.chunk_bounds(128, 128) == [(0, 128)]
 
