@@ -153,7 +153,7 @@ def bench_size(n_modes, n_steps, n_cases, batch, n_out, dt):
     res["whole_over_matmul"] = times["ours_whole_ms"] / times["matmul_ms"]
     res["speedup_whole_vs_pyyeti"] = times["pyyeti_whole_ms"] / times["ours_whole_ms"]
     res["max_rel_diff_d_vs_pyyeti"] = float(np.abs(d_ref - d_py).max() / np.abs(d_py).max())
-    res.update(backend="numba" if transient.HAVE_NUMBA else "numpy",
+    res.update(backend="numba",
                blas_threads=os.environ.get("OPENBLAS_NUM_THREADS") or "default",
                cpus=os.cpu_count(), load_avg_1min=os.getloadavg()[0],
                numpy=np.__version__, python=platform.python_version())

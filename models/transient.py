@@ -17,8 +17,9 @@ case at ``zeta == 1``.
 
 Two kernels run the recurrence on the state form (not the direct-form IIR of
 ``scipy.signal.lfilter``, whose ``a1 = -2 + (omega dt)^2`` coefficient loses about
-``eps/(omega dt)^2`` of relative accuracy on low modes): a compiled numba kernel, used when
-numba is installed, and a pure-numpy kernel. Both perform the same floating-point
+``eps/(omega dt)^2`` of relative accuracy on low modes): a compiled numba kernel, the
+default (numba is a core dependency: a sequential chain per mode cannot be vectorised over
+time by numpy), and a pure-numpy reference kernel kept for checking. Both perform the same floating-point
 operations in the same order, so they agree bitwise, and every (case, mode) row is computed
 by the same operations whatever the batch, so a batch of cases equals the cases solved one
 by one exactly.
@@ -32,14 +33,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import expm
 
-try:  # optional accelerator; the numpy kernel gives the same bits
-    import numba
-except ImportError:  # pragma: no cover - exercised only without numba
-    numba = None
+import numba
 
 HOLDS = ("foh", "zoh")
 BACKENDS = ("auto", "numba", "numpy")
-HAVE_NUMBA = numba is not None
 
 
 class Recurrence(NamedTuple):
@@ -159,7 +156,8 @@ def solve_uncoupled(omega, zeta, force, dt, d0=None, v0=None, *, hold="foh", bac
         ``"foh"``: force linear between samples; ``"zoh"``: constant over each step at the
         value of its start.
     backend : {"auto", "numba", "numpy"}
-        Kernel; ``"auto"`` takes numba when installed. Results are bitwise identical.
+        Kernel; ``"auto"`` is the compiled numba kernel, ``"numpy"`` the reference kernel.
+        Results are bitwise identical.
     out : tuple of 3 ndarrays, optional
         Buffers for ``(d, v, a)``: float64, C-contiguous, writeable, shape
         ``force.shape``, not overlapping ``force``. Reusing them across calls saves the
@@ -288,11 +286,7 @@ def _check_out(out, p):
 def _select_kernel(backend):
     if backend not in BACKENDS:
         raise ValueError(f"backend: expected one of {BACKENDS}, found {backend!r}")
-    if backend == "numba" and not HAVE_NUMBA:
-        raise ValueError("backend: 'numba' requested but numba is not installed")
-    if backend == "numpy" or not HAVE_NUMBA:
-        return _kernel_numpy
-    return _kernel_numba
+    return _kernel_numpy if backend == "numpy" else _kernel_numba
 
 
 def _row_numpy(coef, rows):
@@ -377,9 +371,6 @@ def _kernel_pairs(f11, f12, f21, f22, g0d, g1d, g0v, g1v, c, k, n_modes, p, d, v
                     rows - 1)
 
 
-if HAVE_NUMBA:
-    # No fastmath: no reassociation or FMA contraction, so the bits match numpy's.
-    _kernel_row = numba.njit(cache=True, nogil=True)(_kernel_row)
-    _kernel_numba = numba.njit(cache=True, nogil=True)(_kernel_pairs)
-else:  # pragma: no cover
-    _kernel_numba = None
+# No fastmath: no reassociation or FMA contraction, so the bits match numpy's.
+_kernel_row = numba.njit(cache=True, nogil=True)(_kernel_row)
+_kernel_numba = numba.njit(cache=True, nogil=True)(_kernel_pairs)

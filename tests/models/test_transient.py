@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 from mcloads.models import transient
 from mcloads.models.transient import recurrence_coefficients, solve_uncoupled
 
-BACKENDS = ["numpy"] + (["numba"] if transient.HAVE_NUMBA else [])
+BACKENDS = ["numpy", "numba"]
 REGIMES = [0.0, 0.02, 1.0, 2.0]  # undamped, underdamped, critical, overdamped
 
 
@@ -251,7 +251,21 @@ def test_batch_equals_one_by_one_exactly(backend, n_modes):
         assert np.array_equal(x[:1, 2], y)
 
 
-@pytest.mark.skipif(not transient.HAVE_NUMBA, reason="numba not installed")
+def test_default_install_uses_the_compiled_kernel():
+    # numba is a core requirement (no extra marker), and "auto" is the compiled kernel.
+    from importlib.metadata import requires
+
+    from numba.core.registry import CPUDispatcher
+    from packaging.requirements import Requirement
+
+    reqs = [Requirement(r) for r in requires("mcloads")]
+    core = {r.name for r in reqs if r.marker is None}
+    assert "numba" in core, sorted(core)
+    kernel = transient._select_kernel("auto")
+    assert kernel is transient._kernel_numba and isinstance(kernel, CPUDispatcher)
+    assert transient._select_kernel("numpy") is transient._kernel_numpy
+
+
 @pytest.mark.parametrize("hold", ["foh", "zoh"])
 def test_numba_equals_numpy(hold):
     # Same operations in the same order (no fastmath): expect identical bits, and the
