@@ -33,8 +33,9 @@ Conventions
 
 Switch location and transfer (per event)
 ----------------------------------------
-1. The active set is solved with the exact recurrence (``transient.solve_uncoupled``)
-   from the segment start to the end of the record, for all cases on that set at once.
+1. The active set is solved with the exact recurrence (the compiled kernel of
+   ``transient.solve_uncoupled``) from the segment start, for all cases on that set at
+   once, over a prefix of the record extended until every case's switch is inside it.
 2. The first step ``k`` whose end satisfies the switch condition is found; the crossing
    inside ``(t_{k-1}, t_k]`` is located on the contact displacement of an exact sub-step
    of length ``h`` from the state at ``k-1`` with the linearly interpolated force
@@ -94,7 +95,7 @@ import numpy as np
 
 from .errors import InputError
 from .static import static_modal_ic
-from .transient import solve_uncoupled
+from .transient import recurrence_coefficients, run_recurrence, solve_uncoupled
 
 SET_NAMES = ("pad", "free")
 NORM_TOL = 1e-6  # mass-normalisation check, relative to 1
@@ -920,20 +921,35 @@ def _contact_residuals(contact, f, fv, n_cases, n_steps):
 
 
 def _advance_round(ctx, s, idx, cases, segments, events):
-    """Solve set ``s`` for cases ``idx`` from their start steps; cut at the first switch."""
+    """Solve set ``s`` for cases ``idx`` from their start steps; cut at the first switch.
+
+    The recurrence runs over a prefix of the remaining record, extended (by continuing the
+    recurrence, which keeps every bit) until each case's switch, and its hold end, lie
+    inside it: the steps after a switch, which the next round solves on the other set, are
+    not computed. Every quantity below at step j depends only on steps <= j, so the cut is
+    the one a solve over the whole record finds.
+    """
     idx = np.asarray(idx)
     start = np.array([cases[i].start for i in idx])
-    d, v, a = _solve_shifted(ctx, s, idx, start, cases)
-    t_grid = (start[:, None] + np.arange(d.shape[-1])[None, :]) * ctx.dt
-    cond, xc = _switch_condition(ctx, s, idx, d, t_grid, cases)
     n_valid = ctx.n_steps - start
     t_dwell = np.array([cases[i].t_switch for i in idx]) + ctx.min_dwell
-    j_ax = np.arange(d.shape[-1])[None, :]
-    after_dwell = t_grid >= t_dwell[:, None] - ROOT_TOL * ctx.dt
-    eligible = cond & (j_ax >= 1) & (j_ax < n_valid[:, None]) & after_dwell
-    if xc is not None:
-        eligible &= _physical_reversal(ctx, s, idx, cases, xc, cond)
-    has = eligible.any(axis=1)
+    hold_step = np.array([_hold_step(ctx, cases[i]) for i in idx])  # segment-relative
+    run = _RoundSolver(ctx, s, idx, start, cases)
+    length = _first_length(ctx, s, idx, start, n_valid, t_dwell, hold_step, run.full)
+    while True:
+        d, v, a = run.advance(length)
+        t_grid = (start[:, None] + np.arange(length)[None, :]) * ctx.dt
+        cond, xc = _switch_condition(ctx, s, idx, d, t_grid, cases)
+        j_ax = np.arange(length)[None, :]
+        after_dwell = t_grid >= t_dwell[:, None] - ROOT_TOL * ctx.dt
+        eligible = cond & (j_ax >= 1) & (j_ax < n_valid[:, None]) & after_dwell
+        if xc is not None:
+            eligible &= _physical_reversal(ctx, s, idx, cases, xc, cond)
+        has = eligible.any(axis=1)
+        settled = (has | (length >= n_valid)) & ((hold_step < length) | (hold_step >= n_valid))
+        if length == run.full or settled.all():
+            break
+        length = min(run.full, 2 * length)
     first = np.argmax(eligible, axis=1)
     released = {}
     if s == 0 and ctx.switch == "contact":
@@ -950,8 +966,9 @@ def _advance_round(ctx, s, idx, cases, segments, events):
         c = cases[i]
         stop = c.start + (first[n] if has[n] else n_valid[n])
         m = stop - c.start
-        segments.append(Segment(int(i), SET_NAMES[s], c.start, stop, d[n, :, :m].copy(),
-                                v[n, :, :m].copy(), a[n, :, :m].copy(), c.offset))
+        # views of the round's buffers (no copy): each segment keeps its steps alive
+        segments.append(Segment(int(i), SET_NAMES[s], c.start, stop, d[n, :, :m],
+                                v[n, :, :m], a[n, :, :m], c.offset))
         if not has[n]:
             c.done = True
             continue
@@ -959,6 +976,72 @@ def _advance_round(ctx, s, idx, cases, segments, events):
         xc_hi = None if xc is None else float(xc[n, j])
         _switch(ctx, s, int(i), c, stop, d[n, :, j - 1], v[n, :, j - 1], t_dwell[n],
                 bool(cond[n, j - 1]), xc_hi, events, released.get(n))
+
+
+PREFIX_STEPS = 256
+"""First prefix of a contact-switch round [steps], doubled until every switch is inside."""
+
+
+def _hold_step(ctx, c) -> int:
+    """Segment-relative grid step of a pending hold end (:func:`_hold_end`), else -1."""
+    if not c.hold_pending:
+        return -1
+    return max(int(np.ceil(c.hold / ctx.dt - ROOT_TOL)), c.start + 1) - c.start
+
+
+def _first_length(ctx, s, idx, start, n_valid, t_dwell, hold_step, full) -> int:
+    """Steps of the round's first prefix: exact for an imposed switch time, else a guess."""
+    if ctx.switch == "time":
+        if s == 1:
+            return full
+        t_grid = (start[:, None] + np.arange(full)[None, :]) * ctx.dt
+        j_ax = np.arange(full)[None, :]
+        eligible = ((t_grid >= ctx.t_release[idx][:, None]) & (j_ax >= 1)
+                    & (j_ax < n_valid[:, None])
+                    & (t_grid >= t_dwell[:, None] - ROOT_TOL * ctx.dt))
+        has = eligible.any(axis=1)
+        if not has.all():
+            return full
+        return min(full, int(np.argmax(eligible, axis=1).max()) + 1)
+    return min(full, max(PREFIX_STEPS, int(hold_step.max()) + 2))
+
+
+class _RoundSolver:
+    """The recurrence of one round, all cases together, each forcing shifted to start at
+    index 0 (past a case's record the last force column repeats), extended on demand."""
+
+    def __init__(self, ctx, s, idx, start, cases):
+        mset = ctx.sets[s]
+        self.full = ctx.n_steps - int(start.min())
+        self.p_set, self.idx, self.start, self.n_steps = ctx.p[s], idx, start, ctx.n_steps
+        self.n_modes = mset.omega_solve.size
+        self.coef = recurrence_coefficients(mset.omega_solve, mset.zeta, ctx.dt)
+        rows = len(idx) * self.n_modes
+        # 2-D row buffers: every column range of them is a view the kernel writes into
+        self.bufs = [np.empty((rows, self.full)) for _ in range(4)]  # p, d, v, a
+        d, v = self.bufs[1], self.bufs[2]
+        d[:, 0] = np.concatenate([cases[i].q for i in idx])
+        v[:, 0] = np.concatenate([cases[i].qd for i in idx])
+        self.done = 0  # columns solved
+
+    def advance(self, length):
+        """Solve up to ``length`` columns; ``(d, v, a)`` of shape (n, n_modes, length)."""
+        p = self.bufs[0]
+        lo = self.done
+        if length > lo:
+            m = self.n_modes
+            for n, (i, s0) in enumerate(zip(self.idx, self.start)):
+                top = min(s0 + length, self.n_steps)  # the case's own columns ...
+                rows = slice(n * m, (n + 1) * m)
+                have = max(0, min(length, top - s0) - lo)
+                p[rows, lo:lo + have] = self.p_set[i, :, s0 + lo:s0 + lo + have]
+                if lo + have < length:  # ... then its last column repeated
+                    p[rows, lo + have:length] = self.p_set[i, :, self.n_steps - 1][:, None]
+            c0 = max(lo - 1, 0)  # overlap one column: the last solved state
+            run_recurrence(self.coef, *(b[:, c0:length] for b in self.bufs), self.n_modes)
+            self.done = length
+        shape = (len(self.idx), self.n_modes, self.full)
+        return tuple(b.reshape(shape)[:, :, :length] for b in self.bufs[1:])
 
 
 def _physical_reversal(ctx, s, idx, cases, xc, cond):
@@ -1011,17 +1094,6 @@ def _hold_end(ctx, case, c, d, v, n_valid):
         return None
     c.release_force = -ctx.k * xc  # the clamp's tension on the vehicle (<= 0)
     return j, (h, (qs, qds))
-
-
-def _solve_shifted(ctx, s, idx, start, cases):
-    """One batched recurrence for all cases, each forcing shifted to start at index 0."""
-    length = ctx.n_steps - start.min()
-    cols = np.minimum(start[:, None] + np.arange(length)[None, :], ctx.n_steps - 1)
-    ps = ctx.p[s][idx[:, None], :, cols].transpose(0, 2, 1)  # (n, n_modes, length)
-    q0 = np.stack([cases[i].q for i in idx])
-    qd0 = np.stack([cases[i].qd for i in idx])
-    mset = ctx.sets[s]
-    return solve_uncoupled(mset.omega_solve, mset.zeta, ps, ctx.dt, q0, qd0)
 
 
 def _switch_condition(ctx, s, idx, d, t_grid, cases):

@@ -197,6 +197,21 @@ def solve_uncoupled(omega, zeta, force, dt, d0=None, v0=None, *, hold="foh", bac
     return Response(d.reshape(shape), v.reshape(shape), a.reshape(shape))
 
 
+def run_recurrence(coef, p, d, v, a, n_modes):
+    """The compiled recurrence on validated 2-D row views, no checks (internal fast path).
+
+    ``p``, ``d``, ``v``, ``a``: float64 arrays of shape (rows, n) (views of larger arrays
+    allowed), row ``r`` being mode ``r % n_modes`` of :class:`Recurrence` ``coef``;
+    ``d[:, 0]`` and ``v[:, 0]`` hold the initial state. Fills ``a[:, 0]`` and columns 1..
+    of ``d``, ``v``, ``a`` exactly as :func:`solve_uncoupled` does. Because step ``k + 1``
+    depends only on step ``k``, a record solved in consecutive column ranges that overlap
+    by one column (the last state of one is the first of the next) has the bits of one
+    call over the whole record.
+    """
+    if p.shape[0]:
+        _kernel_numba(*coef, n_modes, p, d, v, a)
+
+
 # --- validation -------------------------------------------------------------------------
 
 def _first_bad(mask):

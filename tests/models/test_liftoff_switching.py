@@ -278,3 +278,44 @@ def test_truncated_batch_equals_cases_one_by_one():
         assert mine == one.events
         np.testing.assert_array_equal(both.contact_force[c], one.contact_force)
         assert [p._replace(case=0) for p in both.contacts if p.case == c] == one.contacts
+
+
+def _same_result(a, b):
+    assert a.events == b.events and a.contacts == b.contacts
+    np.testing.assert_array_equal(a.active, b.active)
+    for x, y in ((a.contact_force, b.contact_force), (a.hold_force, b.hold_force)):
+        assert (x is None) == (y is None)
+        if x is not None:
+            np.testing.assert_array_equal(x, y)
+    assert [(g.case, g.set_name, g.start, g.stop) for g in a.segments] == \
+        [(g.case, g.set_name, g.start, g.stop) for g in b.segments]
+    for g, h in zip(a.segments, b.segments):
+        for x, y in ((g.d, h.d), (g.v, h.v), (g.a, h.a)):
+            np.testing.assert_array_equal(x, y)
+        assert g.offset == h.offset
+
+
+@pytest.mark.parametrize("prefix", [1, 7, 64])
+def test_prefix_rounds_equal_whole_record_rounds(monkeypatch, prefix):
+    """A round solves a prefix of the record, extended until every case's switch (and hold
+    end) is inside it; the result is bit for bit that of rounds over the whole record:
+    liftoff, recontact and bounces (contact switch), a held-down release in a batch of
+    two, and an imposed switch time."""
+    sets = truncated(3)
+    f2 = np.stack([F, F + np.eye(N)[:, [C_DOF]] * (-0.1 * THRUST)])
+    x2 = np.stack([X0, np.linalg.solve(stiffness(True), f2[1][:, 0])])
+    runs = {
+        "bounce": lambda: solve(sets),
+        "held": lambda: lo.solve_liftoff(sets["pad"], sets["free"], MASS, contact(sets), f2,
+                                         DT, x2, hold_until=np.array([0.2, 0.31]),
+                                         hold_release=np.ones((2, N_STEPS))),
+        "time": lambda: lo.solve_liftoff(sets["pad"], sets["free"], MASS, None, f2, DT, x2,
+                                         switch="time", switch_time=np.array([0.25, 0.5])),
+    }
+    monkeypatch.setattr(lo, "PREFIX_STEPS", 10 ** 6)  # every round over the whole record
+    whole = {k: run() for k, run in runs.items()}
+    assert [e.kind for e in whole["bounce"].events].count("recontact") >= 1
+    assert whole["held"].release_force is not None
+    monkeypatch.setattr(lo, "PREFIX_STEPS", prefix)
+    for k, run in runs.items():
+        _same_result(run(), whole[k])
