@@ -21,7 +21,7 @@ Bitwise reproducibility
 -----------------------
 Every matrix product is one BLAS call of a fixed shape per case, ``(rows, n) @ (n,
 BLOCK_STEPS)``: rows a slab of the LTM fixed by its shape, blocks counted from the start of
-each segment, the last block of a segment zero padded. OpenBLAS picks other kernels for
+each segment, the last block of a segment zero padded to a multiple of ``TAIL_STEPS``. OpenBLAS picks other kernels for
 other shapes (gemv for a single column, small-matrix and edge kernels), which changes the
 last bit of a load with the width of the product; with one fixed shape a load's bits do not
 depend on the caller's chunking or on how many cases are batched. They may still depend on
@@ -32,12 +32,25 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from .errors import InputError
 
 BLOCK_STEPS = 1024
 """Time steps per BLAS product [steps]: fixed, see the module notes."""
+
+TAIL_STEPS = 16
+"""A segment's last, partial block is a product of its length rounded up to a multiple of
+this [steps] (zero padded), not of BLOCK_STEPS: the width is still a function of the
+segment length only. On OpenBLAS 0.3.31 (Haswell kernels) a product of any width that is
+a multiple of 4 gives the bits of the same columns of the full-width product (measured on
+every shape the campaign uses and more), so this removed padding changed no result."""
+
+
+def _block_width(m: int) -> int:
+    """Columns of the product of a block holding ``m`` steps."""
+    return BLOCK_STEPS if m >= BLOCK_STEPS else min(BLOCK_STEPS, -(-m // TAIL_STEPS) * TAIL_STEPS)
 
 SLAB_ROWS = 256
 """Output rows per BLAS product for LTMs of fewer than SLAB_MAX_MODES columns. A block's
@@ -482,8 +495,9 @@ class LoadRecovery:
                    self._buffer(("val", k), (2, self.n_out))) for k in self._names}
         inputs = {k: self._block_input(k, n) for k, (_, n) in _input_rows(ltms).items()}
         hist = self._new_history_block(m)
+        w = _block_width(m)
         for i in range(self.n_cases):
-            blk = {k: x[i] for k, x in inputs.items()}
+            blk = {k: x[i][:, :w] for k, x in inputs.items()}
             for x in blk.values():
                 x[:, m:] = 0.0
             if prepare is not None:
@@ -491,7 +505,7 @@ class LoadRecovery:
             for r0 in range(0, self.n_out, slab):
                 rows = slice(r0, min(r0 + slab, self.n_out))
                 n_rows = rows.stop - r0
-                slab_out = {k: b[:n_rows] for k, b in out.items()}
+                slab_out = {k: b[:n_rows, :w] for k, b in out.items()}
                 loads = rows_kernel(ltms, blk, slab_out, rows)
                 for k in self._names:  # reduce the slab while it is in cache
                     _slab_extrema(loads[k][:, :m], *red[k], rows)
@@ -531,6 +545,152 @@ class LoadRecovery:
         return np.concatenate(parts, axis=2)
 
 
+class _Running:
+    """Running first-occurrence max/min and their times of one case, (n_out,) arrays."""
+
+    def __init__(self, n_out: int):
+        self.max, self.min = np.full(n_out, -np.inf), np.full(n_out, np.inf)
+        self.t_max, self.t_min = np.full(n_out, np.nan), np.full(n_out, np.nan)
+        self.arg = np.empty((2, n_out), np.intp)
+        self.val = np.empty((2, n_out))
+
+    def fold(self, tb: np.ndarray) -> None:
+        """Fold the block extrema in ``arg``/``val`` (times ``tb``), as LoadRecovery does."""
+        val, arg = self.val, self.arg
+        if not np.isfinite(val).all():  # argmax stops at a NaN: it shows in the values
+            raise InputError("loads", "finite loads", detail="NaN or inf found")
+        up = val[0] > self.max
+        np.copyto(self.max, val[0], where=up)
+        np.copyto(self.t_max, tb[arg[0]], where=up)
+        down = val[1] < self.min
+        np.copyto(self.min, val[1], where=down)
+        np.copyto(self.t_min, tb[arg[1]], where=down)
+
+    def extrema(self) -> Extrema:
+        return Extrema(self.max[None].copy(), self.min[None].copy(),
+                       self.t_max[None].copy(), self.t_min[None].copy())
+
+
+class CaseExtrema:
+    """Lean streamed recovery of one case, segment by segment (the campaign's hot loop).
+
+    The form of :class:`LoadRecovery` for one case: the caller writes each block's
+    responses straight into the padded block buffer (``fill``); there is no per-chunk
+    validation, no intermediate copy and no accumulator object per call. The products are
+    the same BLAS calls of the same shapes on the same operands (blocks of ``BLOCK_STEPS``
+    counted from each segment's start, zero padded; ``_slab_rows`` rows per product) and
+    the reduction is the same first-occurrence fold, so extrema and histories are bitwise
+    those of :class:`LoadRecovery` fed the same segments (tested).
+
+    Parameters
+    ----------
+    n_out : int
+    history_items : sequence of int, optional
+        Rows whose full histories are kept (:meth:`histories`).
+    parts : bool
+        Segments are :class:`AccelerationLTM` (:meth:`parts_segment`): the pseudostatic
+        and dynamic parts are reduced, not their sum.
+    """
+
+    def __init__(self, n_out: int, history_items=None, *, parts: bool = False):
+        self.n_out = _positive_int(n_out, "n_out")
+        self._names = ("pseudostatic", "dynamic") if parts else ("total",)
+        self._run = {k: _Running(self.n_out) for k in self._names}
+        self._items = _items(history_items, self.n_out)
+        self._hist = {k: [] for k in self._names}
+        self._bufs: dict = {}
+        self.n_steps = 0
+
+    def _buf(self, key, rows) -> np.ndarray:
+        b = self._bufs.get((key, rows))
+        if b is None:
+            b = self._bufs[(key, rows)] = np.empty((rows, BLOCK_STEPS))
+        return b
+
+    def segment(self, ltms: DisplacementLTM, t: np.ndarray, fill) -> None:
+        """Recover one segment at times ``t`` [s] with ``l = LTM_md z + l0``.
+
+        ``fill(dst, k0, k1)`` writes ``z`` of the segment's steps ``k0:k1`` into ``dst``
+        (shape (ltms.n_modes, k1 - k0), a view of the block buffer).
+        """
+        blk = self._buf("in", ltms.n_modes)
+        slab = _slab_rows(ltms)
+        out = self._buf("out", slab)
+        ltm, l0, run = ltms.ltm_md, ltms.l0, self._run["total"]
+        for k0 in range(0, t.size, BLOCK_STEPS):
+            k1 = min(t.size, k0 + BLOCK_STEPS)
+            m = k1 - k0
+            w = _block_width(m)
+            fill(blk[:, :m], k0, k1)
+            blk[:, m:w] = 0.0
+            hist = self._history_block("total", m)
+            for r0 in range(0, self.n_out, slab):
+                rows = slice(r0, min(r0 + slab, self.n_out))
+                o = np.matmul(ltm[rows], blk[:, :w], out=out[:rows.stop - r0, :w])
+                if l0 is not None:
+                    o += l0[rows, None]
+                self._reduce(o, m, run, hist, rows)
+            run.fold(t[k0:k1])
+        self.n_steps += t.size
+
+    def parts_segment(self, ltms: AccelerationLTM, t: np.ndarray, f, qd, qdd) -> None:
+        """Pseudostatic ``LTMF f + l0`` and dynamic ``LTMQ (q'' + 2 zeta omega q')`` parts
+        of one segment; ``f`` (n_forced, n), ``qd``, ``qdd`` (n_modes, n) [s: t.size]."""
+        fb, vb, ab = (self._buf(k, n) for k, n in (("f", ltms.n_forced), ("qd", ltms.n_modes),
+                                                    ("qdd", ltms.n_modes)))
+        slab = _slab_rows(ltms)
+        ps_out, dyn_out = self._buf("ps", slab), self._buf("dyn", slab)
+        run_ps, run_dyn = self._run["pseudostatic"], self._run["dynamic"]
+        for k0 in range(0, t.size, BLOCK_STEPS):
+            k1 = min(t.size, k0 + BLOCK_STEPS)
+            m = k1 - k0
+            w = _block_width(m)
+            for b, x in ((fb, f), (vb, qd), (ab, qdd)):
+                b[:, :m] = x[:, k0:k1]
+                b[:, m:w] = 0.0
+            _acceleration_prepare(ltms, {"qd": vb[:, :w], "qdd": ab[:, :w]})
+            h_ps, h_dyn = self._history_block("pseudostatic", m), self._history_block("dynamic", m)
+            for r0 in range(0, self.n_out, slab):
+                rows = slice(r0, min(r0 + slab, self.n_out))
+                n_rows = rows.stop - r0
+                ps = np.matmul(ltms.ltm_f[rows], fb[:, :w], out=ps_out[:n_rows, :w])
+                if ltms.l0 is not None:
+                    ps += ltms.l0[rows, None]
+                dyn = np.matmul(ltms.ltm_q[rows], ab[:, :w], out=dyn_out[:n_rows, :w])
+                self._reduce(ps, m, run_ps, h_ps, rows)
+                self._reduce(dyn, m, run_dyn, h_dyn, rows)
+            run_ps.fold(t[k0:k1])
+            run_dyn.fold(t[k0:k1])
+        self.n_steps += t.size
+
+    def _history_block(self, key, m):
+        if self._items is None:
+            return None
+        h = np.empty((self._items.size, m))
+        self._hist[key].append(h)
+        return h
+
+    def _reduce(self, o, m, run, hist, rows) -> None:
+        _row_extrema(o, m, run.arg, run.val, rows.start)
+        if hist is not None:
+            sel = (self._items >= rows.start) & (self._items < rows.stop)
+            hist[sel] = o[self._items[sel] - rows.start, :m]
+
+    def result(self, key: str = "total") -> Extrema:
+        """Extrema of ``key`` ("total", or "pseudostatic"/"dynamic" with ``parts``),
+        arrays of shape (1, n_out)."""
+        if self.n_steps == 0:
+            raise InputError("CaseExtrema.result", "at least one time step recovered")
+        return self._run[key].extrema()
+
+    def histories(self, key: str = "total") -> np.ndarray | None:
+        """Kept histories of ``key``, (n_sub, n_steps) [load unit], or None."""
+        if self._items is None:
+            return None
+        parts = self._hist[key]
+        return np.concatenate(parts, axis=1) if parts else np.empty((self._items.size, 0))
+
+
 def _slab_extrema(x: np.ndarray, arg: np.ndarray, val: np.ndarray, rows: slice) -> None:
     """First-occurrence argmax/argmin of each row of ``x`` and their values into
     ``arg[:, rows]`` and ``val[:, rows]``."""
@@ -539,6 +699,29 @@ def _slab_extrema(x: np.ndarray, arg: np.ndarray, val: np.ndarray, rows: slice) 
     r = np.arange(x.shape[0])
     val[0, rows] = x[r, arg[0, rows]]
     val[1, rows] = x[r, arg[1, rows]]
+
+
+@numba.njit(cache=True, nogil=True)
+def _row_extrema(x, m, arg, val, r0):  # pragma: no cover - compiled
+    """One pass of :func:`_slab_extrema` over ``x[:, :m]``, into column ``r0 + row``:
+    the first-occurrence argmax and argmin (as numpy's) and their values; a NaN in a row
+    gives NaN values (numpy's argmax stops at the first NaN), which the fold rejects."""
+    for r in range(x.shape[0]):
+        hi = lo = x[r, 0]
+        i_hi = i_lo = 0
+        nan = hi != hi
+        for j in range(1, m):
+            v = x[r, j]
+            if v > hi:
+                hi, i_hi = v, j
+            elif v < lo:
+                lo, i_lo = v, j
+            elif v != v:
+                nan = True
+        if nan:
+            hi = lo = np.nan
+        arg[0, r0 + r], arg[1, r0 + r] = i_hi, i_lo
+        val[0, r0 + r], val[1, r0 + r] = hi, lo
 
 
 def _input_rows(ltms) -> dict:

@@ -58,7 +58,7 @@ from mcloads.models.library import load_vehicle, vehicle_info
 from mcloads.models.liftoff import (Contact, ModeSet, SparseForce, residual_flexibility_row,
                                     solve_liftoff)
 from mcloads.models.modal_model import spd_solve
-from mcloads.models.recovery import AccelerationLTM, DisplacementLTM, LoadRecovery
+from mcloads.models.recovery import AccelerationLTM, CaseExtrema, DisplacementLTM
 
 from ..batch import ExtremaRows, run_batch
 from ..contexts import ContextOutputs
@@ -450,48 +450,42 @@ class LiftoffContext(ContextOutputs):
         accel_rows = (range(len(axm.accel_items)) if keep
                       else (axm.kept_accels if kept is not None and axm.kept_accels else None))
         for c in range(n_cases):
-            rec = LoadRecovery(1, len(axm.load_items), history_items=load_rows)
-            prt = LoadRecovery(1, len(axm.parts_items), parts=True) if parts else None
-            acc = (LoadRecovery(1, len(axm.accel_items), history_items=accel_rows)
+            rec = CaseExtrema(len(axm.load_items), history_items=load_rows)
+            prt = CaseExtrema(len(axm.parts_items), parts=True) if parts else None
+            acc = (CaseExtrema(len(axm.accel_items), history_items=accel_rows)
                    if axm.accel_items else None)
             for seg in per_case[c]:
                 r = axm.recovery[seg.set_name]
                 sl = slice(seg.start, seg.stop)
                 if method == "acceleration":
-                    f = force.values[c][:, sl][None]
-                    z = [f[0], seg.a + r.two_zeta_omega * seg.v]
-                    if r.rigid_cols is not None:  # rigid part of the relative displacements
-                        z.append(seg.d[r.rigid_cols])
-                    z = np.concatenate(z)[None]
-                    rec.update(r.loads, t[sl], q=z)
+                    rec.segment(r.loads, t[sl], _acceleration_fill(force.values[c], seg, r))
                     if prt is not None:
-                        prt.update(r.parts, t[sl], qd=seg.v[None], qdd=seg.a[None], f=f)
+                        prt.parts_segment(r.parts, t[sl], force.values[c][:, sl], seg.v, seg.a)
                 else:
-                    rec.update(r.loads, t[sl], q=seg.d[None])
+                    rec.segment(r.loads, t[sl], _rows_fill(seg.d))
                 if acc is not None:
-                    acc.update(r.accel, t[sl], q=seg.a[None])
+                    acc.segment(r.accel, t[sl], _rows_fill(seg.a))
             suffix = suffixes[c] if suffixes else ""
-            total = rec.result()
-            rows.add(case_ids[c], names(axm.load_items, suffix), total.total)
+            rows.add(case_ids[c], names(axm.load_items, suffix), rec.result())
             if keep:
-                histories.update(zip((n + suffix for n in axm.load_items), total.histories[0]))
+                histories.update(zip((n + suffix for n in axm.load_items), rec.histories()))
             if prt is not None:
-                out = prt.result()
-                rows.add(case_ids[c], names(axm.parts_items, suffix + ":ps"), out.pseudostatic)
-                rows.add(case_ids[c], names(axm.parts_items, suffix + ":dyn"), out.dynamic)
+                rows.add(case_ids[c], names(axm.parts_items, suffix + ":ps"),
+                         prt.result("pseudostatic"))
+                rows.add(case_ids[c], names(axm.parts_items, suffix + ":dyn"),
+                         prt.result("dynamic"))
             if acc is not None:
-                ares = acc.result()
-                rows.add(case_ids[c], names(axm.accel_items, suffix), ares.total)
+                rows.add(case_ids[c], names(axm.accel_items, suffix), acc.result())
                 if keep:
                     histories.update(zip((n + suffix for n in axm.accel_items),
-                                         ares.histories[0]))
+                                         acc.histories()))
             if kept is not None:  # the same bits as the extrema above came from
                 one = kept[c] = {"t": np.concatenate([t[s.start:s.stop] for s in per_case[c]])}
-                for items, rows_kept, out in ((axm.load_items, axm.kept_loads, total),
-                                              (axm.accel_items, axm.kept_accels,
-                                               ares if acc is not None else None)):
+                for items, rows_kept, out in ((axm.load_items, axm.kept_loads, rec),
+                                              (axm.accel_items, axm.kept_accels, acc)):
+                    hist = out.histories() if rows_kept else None
                     for k, i in enumerate(rows_kept):
-                        one[items[i]] = out.histories[0][i if keep else k]
+                        one[items[i]] = hist[i if keep else k]
         return rows.frame()
 
     def _interface_frame(self, case_ids, kept_ax, kept_lat, histories=None) -> pd.DataFrame:
@@ -577,6 +571,28 @@ class LiftoffContext(ContextOutputs):
             rows.extend((cid, name, float(v[k])) for name, v in drivers.items() if np.isfinite(v[k]))
         return rows
 
+
+
+def _rows_fill(x):
+    """Block filler of :class:`CaseExtrema`: columns ``k0:k1`` of a segment array."""
+    def fill(dst, k0, k1):
+        dst[...] = x[:, k0:k1]
+    return fill
+
+
+def _acceleration_fill(values, seg, r: AxisRecovery):
+    """Block filler of the one-product mode acceleration ``[f ; q'' + 2 zeta omega q' ;
+    q_rigid]`` of segment ``seg`` (the same element operations as forming it whole)."""
+    n_f, n_m = values.shape[0], seg.a.shape[0]
+
+    def fill(dst, k0, k1):
+        dst[:n_f] = values[:, seg.start + k0:seg.start + k1]
+        dyn = dst[n_f:n_f + n_m]
+        np.multiply(r.two_zeta_omega, seg.v[:, k0:k1], out=dyn)
+        dyn += seg.a[:, k0:k1]
+        if r.rigid_cols is not None:  # rigid part of the relative displacements
+            dst[n_f + n_m:] = seg.d[r.rigid_cols, k0:k1]
+    return fill
 
 
 def _contact_rows(cid, k, res_ax) -> list:

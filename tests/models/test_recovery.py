@@ -339,3 +339,113 @@ def test_bad_options_name_the_argument(modal_case):
         ltms = rc.AccelerationLTM(modal_case["ltm_f"], modal_case["ltm_q"], modal_case["zeta"],
                                   modal_case["omega"])
         rec.update(ltms, modal_case["t"], f=modal_case["f"], qdd=modal_case["qdd"])
+
+
+def _segments(rng, n_out, n_modes, lengths):
+    """Alternating LTM sets (a new object per segment, as pad/free) and their responses."""
+    out = []
+    for j, n in enumerate(lengths):
+        ltm = rng.standard_normal((n_out, n_modes)) * 10.0 ** rng.integers(-3, 4, (n_out, 1))
+        l0 = rng.standard_normal(n_out) if j % 2 else None
+        out.append((rc.DisplacementLTM(ltm, l0), rng.standard_normal((n_modes, n))))
+    return out
+
+
+@pytest.mark.parametrize("n_out, lengths", [(7, [5, 1, 30]), (300, [1500, 700, 2049]),
+                                            (40, [1024, 1023, 1025])])
+def test_case_extrema_equal_load_recovery_bitwise(n_out, lengths):
+    """The lean one-case recovery (block filler, fused extrema kernel) gives the bits of
+    LoadRecovery fed the same segments: extrema, times of extrema and kept histories,
+    over segments shorter and longer than a block and more than one slab of rows."""
+    rng = np.random.default_rng(5)
+    segs = _segments(rng, n_out, 6, lengths)
+    t = np.arange(sum(lengths)) * 1e-3
+    items = [0, n_out - 1, n_out // 2]
+    ref = rc.LoadRecovery(1, n_out, history_items=items)
+    lean = rc.CaseExtrema(n_out, history_items=items)
+    k = 0
+    for ltm, z in segs:
+        ts = t[k:k + z.shape[1]]
+        ref.update(ltm, ts, q=z[None])
+
+        def fill(dst, k0, k1, z=z):
+            dst[...] = z[:, k0:k1]
+        lean.segment(ltm, ts, fill)
+        k += z.shape[1]
+    a, b = ref.result(), lean.result()
+    for key in ("max", "min", "t_max", "t_min"):
+        np.testing.assert_array_equal(getattr(a.total, key), getattr(b, key))
+    np.testing.assert_array_equal(a.histories[0], lean.histories())
+
+
+def test_case_extrema_parts_equal_load_recovery_bitwise():
+    rng = np.random.default_rng(6)
+    n_out, n_f, n_m, n = 5, 3, 4, 2500
+    ltms = [rc.AccelerationLTM(rng.standard_normal((n_out, n_f)), rng.standard_normal((n_out, n_m)),
+                               np.full(n_m, 0.02), rng.uniform(1, 50, n_m),
+                               rng.standard_normal(n_out)) for _ in range(2)]
+    t = np.arange(n) * 1e-3
+    f, qd, qdd = (rng.standard_normal((r, n)) for r in (n_f, n_m, n_m))
+    ref = rc.LoadRecovery(1, n_out, parts=True)
+    lean = rc.CaseExtrema(n_out, parts=True)
+    for ltm, sl in zip(ltms, (slice(0, 900), slice(900, n))):
+        ref.update(ltm, t[sl], f=f[None, :, sl], qd=qd[None, :, sl], qdd=qdd[None, :, sl])
+        lean.parts_segment(ltm, t[sl], f[:, sl], qd[:, sl], qdd[:, sl])
+    a = ref.result()
+    for part in ("pseudostatic", "dynamic"):
+        for key in ("max", "min", "t_max", "t_min"):
+            np.testing.assert_array_equal(getattr(getattr(a, part), key),
+                                          getattr(lean.result(part), key))
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
+def test_case_extrema_rejects_non_finite_loads():
+    ltm = rc.DisplacementLTM(np.eye(3))
+    for bad in (np.nan, np.inf, -np.inf):
+        z = np.ones((3, 50))
+        z[1, 7] = bad
+        rec = rc.CaseExtrema(3)
+        with pytest.raises(rc.InputError, match="finite"):
+            rec.segment(ltm, np.arange(50.0), lambda dst, k0, k1, z=z: dst.__setitem__(..., z[:, k0:k1]))
+
+
+def _openblas_cores() -> set:
+    import ctypes
+
+    from mcloads.models.blas import _loaded_openblas
+
+    cores = set()
+    for path, _, _ in _loaded_openblas():
+        lib = ctypes.CDLL(path)
+        for name in ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename",
+                     "openblas_get_corename64_", "openblas_get_corename"):
+            fn = getattr(lib, name, None)
+            if fn is not None:
+                fn.restype = ctypes.c_char_p
+                cores.add(fn().decode())
+                break
+    return cores
+
+
+@pytest.mark.parametrize("m", [1, 5, 16, 17, 333, 1000, 1023])
+def test_tail_block_width_gives_the_bits_of_a_full_block(m):
+    """A segment's last block is a product of its length rounded up to TAIL_STEPS, not of
+    BLOCK_STEPS. With the campaign's one BLAS thread, OpenBLAS's Haswell kernels give the
+    columns it shares with a full-width product the same bits: the property under which
+    this change kept every bit of the shipped examples (benchmarks/example_hashes.py).
+    Other kernels may differ in the last bits; the invariance over batches and chunking
+    holds by construction either way (the width depends on the segment length only)."""
+    from mcloads.models.blas import blas_threads
+
+    cores = _openblas_cores()
+    if cores != {"Haswell"}:
+        pytest.skip(f"measured on OpenBLAS Haswell kernels; this process has {sorted(cores)}")
+    rng = np.random.default_rng(m)
+    with blas_threads(1):
+        for rows, k in ((221, 22), (256, 53), (109, 53), (69, 48), (2, 3)):
+            a, b = rng.standard_normal((rows, k)), np.zeros((k, rc.BLOCK_STEPS))
+            b[:, :m] = rng.standard_normal((k, m))
+            w = rc._block_width(m)
+            assert w % rc.TAIL_STEPS == 0 and m <= w <= rc.BLOCK_STEPS
+            np.testing.assert_array_equal((a @ b)[:, :m],
+                                          (a @ np.ascontiguousarray(b[:, :w]))[:, :m])
