@@ -856,7 +856,9 @@ def _modal_forces(phi, f, fv, n_cases, n_steps):
         return np.zeros((0, phi.shape[1], n_steps))
     if isinstance(f, SparseForce):
         rows = phi[np.asarray(f.dofs, dtype=int)].T
-        p = np.stack([rows @ fv[c] for c in range(n_cases)])
+        p = np.empty((n_cases, phi.shape[1], n_steps))
+        for c in range(n_cases):  # one product per case, into its place (no stacked copy)
+            np.matmul(rows, fv[c], out=p[c])
         if f.constant is not None:
             p += (phi.T @ np.asarray(f.constant, float))[None, :, None]
         return p
