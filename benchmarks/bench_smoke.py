@@ -8,8 +8,10 @@ progress), and prints one JSON line on stdout:
      "phases": {"models": ..., ...}, "load": "<uptime>", "cases": 16, "workers": "default"}
 
 ``first_progress_s`` is measured from the start of the subprocess to the first stderr line
-(``mcloads: building models ...``). The issue-17 target: ``wall_s`` under 60 s on the
-2-core development machine.
+(``mcloads: building models ...``); ``cases_start_s`` to the line that starts the cases
+phase (``mcloads: cases 0/16 cases ...``, written when the first batch is submitted: the
+models are built and the workers are up), the issue-16 start-up measure (target < 5 s).
+The issue-17 target: ``wall_s`` under 60 s on the 2-core development machine.
 
     python benchmarks/bench_smoke.py                # the default smoke run
     python benchmarks/bench_smoke.py --workers 0    # in-process (no Dask start-up)
@@ -51,11 +53,15 @@ def main(argv=None) -> int:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         first: list[float] = []
         err_lines: list[str] = []
+        cases_start: list[float] = []
 
         def read_err():
             for line in proc.stderr:
+                now = time.monotonic() - t0
                 if not first:
-                    first.append(time.monotonic() - t0)
+                    first.append(now)
+                if not cases_start and line.startswith("mcloads: cases ") and "..." in line:
+                    cases_start.append(now)
                 err_lines.append(line.rstrip("\n"))
 
         reader = threading.Thread(target=read_err)
@@ -76,6 +82,7 @@ def main(argv=None) -> int:
             phases[name] = float(rest[:-2])
     print(json.dumps({"wall_s": round(wall, 1),
                       "first_progress_s": round(first[0], 2) if first else None,
+                      "cases_start_s": round(cases_start[0], 2) if cases_start else None,
                       "timing": timing, "phases": phases, "load": load_before,
                       "cases": 16, "workers": args.workers if args.workers is not None
                       else "default"}))
