@@ -32,7 +32,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 
 from .errors import InputError
@@ -576,7 +575,9 @@ class CaseExtrema:
 
     The form of :class:`LoadRecovery` for one case: the caller writes each block's
     responses straight into the padded block buffer (``fill``); there is no per-chunk
-    validation, no intermediate copy and no accumulator object per call. The products are
+    validation, no intermediate copy and no accumulator object per call. (A compiled
+    one-pass argmax/argmin measured 2.2 ns per value, branch-free 1.6, against 0.9 for
+    numpy's vectorised argmax and argmin: the reduction stays numpy's.) The products are
     the same BLAS calls of the same shapes on the same operands (blocks of ``BLOCK_STEPS``
     counted from each segment's start, zero padded; ``_slab_rows`` rows per product) and
     the reduction is the same first-occurrence fold, so extrema and histories are bitwise
@@ -671,7 +672,7 @@ class CaseExtrema:
         return h
 
     def _reduce(self, o, m, run, hist, rows) -> None:
-        _row_extrema(o, m, run.arg, run.val, rows.start)
+        _slab_extrema(o[:, :m], run.arg, run.val, rows)
         if hist is not None:
             sel = (self._items >= rows.start) & (self._items < rows.stop)
             hist[sel] = o[self._items[sel] - rows.start, :m]
@@ -699,29 +700,6 @@ def _slab_extrema(x: np.ndarray, arg: np.ndarray, val: np.ndarray, rows: slice) 
     r = np.arange(x.shape[0])
     val[0, rows] = x[r, arg[0, rows]]
     val[1, rows] = x[r, arg[1, rows]]
-
-
-@numba.njit(cache=True, nogil=True)
-def _row_extrema(x, m, arg, val, r0):  # pragma: no cover - compiled
-    """One pass of :func:`_slab_extrema` over ``x[:, :m]``, into column ``r0 + row``:
-    the first-occurrence argmax and argmin (as numpy's) and their values; a NaN in a row
-    gives NaN values (numpy's argmax stops at the first NaN), which the fold rejects."""
-    for r in range(x.shape[0]):
-        hi = lo = x[r, 0]
-        i_hi = i_lo = 0
-        nan = hi != hi
-        for j in range(1, m):
-            v = x[r, j]
-            if v > hi:
-                hi, i_hi = v, j
-            elif v < lo:
-                lo, i_lo = v, j
-            elif v != v:
-                nan = True
-        if nan:
-            hi = lo = np.nan
-        arg[0, r0 + r], arg[1, r0 + r] = i_hi, i_lo
-        val[0, r0 + r], val[1, r0 + r] = hi, lo
 
 
 def _input_rows(ltms) -> dict:
