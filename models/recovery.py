@@ -608,12 +608,20 @@ class CaseExtrema:
             b = self._bufs[(key, rows)] = np.empty((rows, BLOCK_STEPS))
         return b
 
-    def segment(self, ltms: DisplacementLTM, t: np.ndarray, fill) -> None:
+    def segment(self, ltms: DisplacementLTM, t: np.ndarray, fill, parts=None) -> None:
         """Recover one segment at times ``t`` [s] with ``l = LTM_md z + l0``.
 
         ``fill(dst, k0, k1)`` writes ``z`` of the segment's steps ``k0:k1`` into ``dst``
-        (shape (ltms.n_modes, k1 - k0), a view of the block buffer).
+        (shape (ltms.n_modes, k1 - k0), a view of the block buffer). ``parts``: ``(ltms,
+        recovery)``, an :class:`AccelerationLTM` and a ``CaseExtrema(parts=True)`` fed
+        from the same block when ``z`` starts with ``[f ; q'' + 2 zeta omega q']`` (the
+        one-product mode acceleration): its parts' products read those rows of the block
+        (the operands :meth:`parts_segment` would build, without building them again).
         """
+        if parts is not None and parts[0].n_forced + parts[0].n_modes > ltms.n_modes:
+            raise InputError("parts", f"at most {ltms.n_modes} response rows (n_forced + "
+                             "n_modes of the parts' AccelerationLTM)",
+                             parts[0].n_forced + parts[0].n_modes)
         blk = self._buf("in", ltms.n_modes)
         slab = _slab_rows(ltms)
         out = self._buf("out", slab)
@@ -632,16 +640,19 @@ class CaseExtrema:
                     o += l0[rows, None]
                 self._reduce(o, m, run, hist, rows)
             run.fold(t[k0:k1])
+            if parts is not None:
+                p_ltms, p_rec = parts
+                n_f, n_m = p_ltms.n_forced, p_ltms.n_modes
+                p_rec._parts_block(p_ltms, blk[:n_f, :w], blk[n_f:n_f + n_m, :w], m, t[k0:k1])
         self.n_steps += t.size
+        if parts is not None:
+            parts[1].n_steps += t.size
 
     def parts_segment(self, ltms: AccelerationLTM, t: np.ndarray, f, qd, qdd) -> None:
         """Pseudostatic ``LTMF f + l0`` and dynamic ``LTMQ (q'' + 2 zeta omega q')`` parts
         of one segment; ``f`` (n_forced, n), ``qd``, ``qdd`` (n_modes, n) [s: t.size]."""
         fb, vb, ab = (self._buf(k, n) for k, n in (("f", ltms.n_forced), ("qd", ltms.n_modes),
                                                     ("qdd", ltms.n_modes)))
-        slab = _slab_rows(ltms)
-        ps_out, dyn_out = self._buf("ps", slab), self._buf("dyn", slab)
-        run_ps, run_dyn = self._run["pseudostatic"], self._run["dynamic"]
         for k0 in range(0, t.size, BLOCK_STEPS):
             k1 = min(t.size, k0 + BLOCK_STEPS)
             m = k1 - k0
@@ -650,19 +661,28 @@ class CaseExtrema:
                 b[:, :m] = x[:, k0:k1]
                 b[:, m:w] = 0.0
             _acceleration_prepare(ltms, {"qd": vb[:, :w], "qdd": ab[:, :w]})
-            h_ps, h_dyn = self._history_block("pseudostatic", m), self._history_block("dynamic", m)
-            for r0 in range(0, self.n_out, slab):
-                rows = slice(r0, min(r0 + slab, self.n_out))
-                n_rows = rows.stop - r0
-                ps = np.matmul(ltms.ltm_f[rows], fb[:, :w], out=ps_out[:n_rows, :w])
-                if ltms.l0 is not None:
-                    ps += ltms.l0[rows, None]
-                dyn = np.matmul(ltms.ltm_q[rows], ab[:, :w], out=dyn_out[:n_rows, :w])
-                self._reduce(ps, m, run_ps, h_ps, rows)
-                self._reduce(dyn, m, run_dyn, h_dyn, rows)
-            run_ps.fold(t[k0:k1])
-            run_dyn.fold(t[k0:k1])
+            self._parts_block(ltms, fb[:, :w], ab[:, :w], m, t[k0:k1])
         self.n_steps += t.size
+
+    def _parts_block(self, ltms: AccelerationLTM, fb, ab, m, tb) -> None:
+        """The two parts of one padded block: ``fb`` forces, ``ab`` ``q'' + 2 zeta omega
+        q'``, both of the block's product width."""
+        w = fb.shape[1]
+        slab = _slab_rows(ltms)
+        ps_out, dyn_out = self._buf("ps", slab), self._buf("dyn", slab)
+        run_ps, run_dyn = self._run["pseudostatic"], self._run["dynamic"]
+        h_ps, h_dyn = self._history_block("pseudostatic", m), self._history_block("dynamic", m)
+        for r0 in range(0, self.n_out, slab):
+            rows = slice(r0, min(r0 + slab, self.n_out))
+            n_rows = rows.stop - r0
+            ps = np.matmul(ltms.ltm_f[rows], fb, out=ps_out[:n_rows, :w])
+            if ltms.l0 is not None:
+                ps += ltms.l0[rows, None]
+            dyn = np.matmul(ltms.ltm_q[rows], ab, out=dyn_out[:n_rows, :w])
+            self._reduce(ps, m, run_ps, h_ps, rows)
+            self._reduce(dyn, m, run_dyn, h_dyn, rows)
+        run_ps.fold(tb)
+        run_dyn.fold(tb)
 
     def _history_block(self, key, m):
         if self._items is None:

@@ -457,10 +457,9 @@ class LiftoffContext(ContextOutputs):
             for seg in per_case[c]:
                 r = axm.recovery[seg.set_name]
                 sl = slice(seg.start, seg.stop)
-                if method == "acceleration":
-                    rec.segment(r.loads, t[sl], _acceleration_fill(force.values[c], seg, r))
-                    if prt is not None:
-                        prt.parts_segment(r.parts, t[sl], force.values[c][:, sl], seg.v, seg.a)
+                if method == "acceleration":  # z = [f ; q'' + 2 zeta omega q' ; q_rigid]
+                    rec.segment(r.loads, t[sl], _acceleration_fill(force.values[c], seg, r),
+                                parts=None if prt is None else (r.parts, prt))
                 else:
                     rec.segment(r.loads, t[sl], _rows_fill(seg.d))
                 if acc is not None:

@@ -391,11 +391,22 @@ def test_case_extrema_parts_equal_load_recovery_bitwise():
     for ltm, sl in zip(ltms, (slice(0, 900), slice(900, n))):
         ref.update(ltm, t[sl], f=f[None, :, sl], qd=qd[None, :, sl], qdd=qdd[None, :, sl])
         lean.parts_segment(ltm, t[sl], f[:, sl], qd[:, sl], qdd[:, sl])
+    # the campaign's form: the parts read the rows [f ; q'' + 2 zeta omega q'] of the
+    # one-product block of the totals
+    totals = rc.CaseExtrema(n_out)
+    shared = rc.CaseExtrema(n_out, parts=True)
+    for ltm, sl in zip(ltms, (slice(0, 900), slice(900, n))):
+        z = np.concatenate([f[:, sl], qdd[:, sl] + ltm.two_zeta_omega * qd[:, sl]])
+        one = rc.DisplacementLTM(np.hstack([ltm.ltm_f, ltm.ltm_q]), ltm.l0)
+        totals.segment(one, t[sl], lambda dst, k0, k1, z=z: dst.__setitem__(..., z[:, k0:k1]),
+                       parts=(ltm, shared))
     a = ref.result()
     for part in ("pseudostatic", "dynamic"):
         for key in ("max", "min", "t_max", "t_min"):
             np.testing.assert_array_equal(getattr(getattr(a, part), key),
                                           getattr(lean.result(part), key))
+            np.testing.assert_array_equal(getattr(getattr(a, part), key),
+                                          getattr(shared.result(part), key))
 
 
 @pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
