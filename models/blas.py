@@ -23,12 +23,17 @@ _OPENBLAS_SYMBOLS = (  # (set, get)
 )
 
 
+_FOUND: dict = {}  # path -> (path, set_fn, get_fn): a library stays loaded once loaded
+
+
 def _loaded_openblas() -> list[tuple[str, object, object]]:
     """``(path, set_fn, get_fn)`` of each OpenBLAS shared library loaded in this process."""
     paths: list[str] = []
     try:
         with open("/proc/self/maps") as fh:
-            for line in fh:
+            text = fh.read()  # one read; only the few lines naming openblas are parsed
+        for line in text.splitlines():
+            if "openblas" in line.lower():
                 parts = line.split()
                 if len(parts) >= 6 and "openblas" in os.path.basename(parts[-1]).lower():
                     if parts[-1] not in paths:
@@ -42,6 +47,9 @@ def _loaded_openblas() -> list[tuple[str, object, object]]:
             paths += glob.glob(os.path.join(base, "*", ".dylibs", "*openblas*"))
     out = []
     for path in paths:
+        if path in _FOUND:
+            out.append(_FOUND[path])
+            continue
         try:
             lib = ctypes.CDLL(path)
         except OSError:
@@ -51,7 +59,8 @@ def _loaded_openblas() -> list[tuple[str, object, object]]:
             if set_fn is not None and get_fn is not None:
                 set_fn.argtypes, set_fn.restype = [ctypes.c_int], None
                 get_fn.argtypes, get_fn.restype = [], ctypes.c_int
-                out.append((path, set_fn, get_fn))
+                _FOUND[path] = (path, set_fn, get_fn)
+                out.append(_FOUND[path])
                 break
     return out
 

@@ -200,9 +200,16 @@ class ModalModel:
         """Mask of elastic modes."""
         return ~self.rigid
 
-    @property
+    @cached_property
     def output_names(self) -> tuple:
         return tuple(o.name for o in self.outputs)
+
+    @cached_property
+    def _output_lookup(self) -> dict:
+        out = {}
+        for i, n in enumerate(self.output_names):
+            out.setdefault(n, i)  # the first, as tuple.index
+        return out
 
     @cached_property
     def _dof_lookup(self) -> dict:
@@ -223,8 +230,8 @@ class ModalModel:
     def output_index(self, name) -> int:
         """Row of output item ``name`` in the LTMs."""
         try:
-            return self.output_names.index(name)
-        except ValueError:
+            return self._output_lookup[name]
+        except (KeyError, TypeError):
             raise InputError(f"modal model {self.name!r}: output item", "a defined item name", name) from None
 
     def truncate(self, n_modes: int) -> "ModalModel":
