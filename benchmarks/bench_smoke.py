@@ -15,6 +15,7 @@ The issue-17 target: ``wall_s`` under 60 s on the 2-core development machine.
 
     python benchmarks/bench_smoke.py                # the default smoke run
     python benchmarks/bench_smoke.py --workers 0    # in-process (no Dask start-up)
+    python benchmarks/bench_smoke.py --cases 96     # 6 batches: with the Dask start-up
 """
 
 from __future__ import annotations
@@ -42,10 +43,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=None, help="default: mcloads' default")
     ap.add_argument("--keep", type=Path, help="run into this directory (kept) instead")
+    ap.add_argument("--cases", type=int, default=None,
+                    help="run N cases without a report instead of --smoke (more than one "
+                         "batch: the local Dask cluster starts)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="mcloads-bench-smoke-") as tmp:
         out = args.keep or Path(tmp) / "smoke"
-        cmd = [str(MCLOADS), "run", "--smoke", "--out", str(out)]
+        cmd = [str(MCLOADS), "run", "--out", str(out)]
+        cmd += ["--smoke"] if args.cases is None else ["--cases", str(args.cases), "--no-report"]
         if args.workers is not None:
             cmd += ["--workers", str(args.workers)]
         load_before = uptime()
@@ -84,7 +89,7 @@ def main(argv=None) -> int:
                       "first_progress_s": round(first[0], 2) if first else None,
                       "cases_start_s": round(cases_start[0], 2) if cases_start else None,
                       "timing": timing, "phases": phases, "load": load_before,
-                      "cases": 16, "workers": args.workers if args.workers is not None
+                      "cases": args.cases or 16, "workers": args.workers if args.workers is not None
                       else "default"}))
     return 0
 

@@ -677,7 +677,7 @@ class _Case:
 
 def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, switch="contact",
                   switch_time=None, recontact=True, min_dwell=None,
-                  hold_until=None, hold_release=None) -> LiftoffResult:
+                  hold_until=None, hold_release=None, workspace=None) -> LiftoffResult:
     """Liftoff transient switching between pad and free-free mode sets (S66 4.3.2, M14).
 
     Parameters
@@ -726,6 +726,10 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
         force on ``ref_dof``); ``F_r = -k x_c(t_hold) <= 0`` is the spring's tension at the
         release instant, so the launcher force is continuous there. Values at steps up to
         the release are not used. Default: the clamp force vanishes at the release.
+    workspace : Workspace, optional
+        Scratch arrays reused from call to call (a campaign's batches): the modal forces and
+        every round's arrays come from it instead of fresh memory. The result's segment
+        arrays are then views of the workspace, valid until its next use.
 
     Returns
     -------
@@ -748,7 +752,10 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
 
     sets = (pad, free)
     # Per-case products of one fixed shape: a case's bits never depend on the batch.
-    p = [_modal_forces(s.phi, f, fv, n_cases, n_steps) for s in sets]
+    ws = workspace if workspace is not None else Workspace()
+    p = [_modal_forces(st.phi, f, fv, n_cases, n_steps,
+                       ws.array(("p", k), (n_cases, st.phi.shape[1], n_steps)))
+         for k, st in enumerate(sets)]
     rows = [contact.row(s.phi) if contact is not None else None for s in sets]
     xres = _contact_residuals(contact, f, fv, n_cases, n_steps)
     x0, xd0 = x0.reshape(n_cases, n_dof), xd0.reshape(n_cases, n_dof)
@@ -768,7 +775,7 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
     resid = [st.residual_flexibility() for st in sets]
     ctx = _Context(sets, p, rows, mass, dt, n_steps, switch, t_rel, recontact, min_dwell, xres,
                    None if contact is None else float(contact.k), shape, rdof, resid,
-                   f if sparse else None, fv, contact)
+                   f if sparse else None, fv, contact, workspace=ws)
     segments, events = [], []
     while not all(c.done for c in cases):
         for s in (0, 1):
@@ -850,13 +857,14 @@ def _hold_shape(hold_release, hold_until, batch, n_cases, n_steps):
     return a.reshape(n_cases, n_steps)
 
 
-def _modal_forces(phi, f, fv, n_cases, n_steps):
-    """Modal forces (n_cases, n_modes, n_steps) of dense or sparse physical forces."""
+def _modal_forces(phi, f, fv, n_cases, n_steps, out=None):
+    """Modal forces (n_cases, n_modes, n_steps) of dense or sparse physical forces (into
+    ``out`` when given)."""
     if not n_cases:
         return np.zeros((0, phi.shape[1], n_steps))
     if isinstance(f, SparseForce):
         rows = phi[np.asarray(f.dofs, dtype=int)].T
-        p = np.empty((n_cases, phi.shape[1], n_steps))
+        p = np.empty((n_cases, phi.shape[1], n_steps)) if out is None else out
         for c in range(n_cases):  # one product per case, into its place (no stacked copy)
             np.matmul(rows, fv[c], out=p[c])
         if f.constant is not None:
@@ -901,6 +909,8 @@ class _Context:
     fv: np.ndarray | None = None  # physical force values (n_cases, n_f or n_dof, n_steps)
     contact: Contact | None = None
     held: dict = field(default_factory=dict)  # case -> kept holddown force (n_steps,) [force]
+    workspace: "Workspace | None" = None
+    rounds: list = field(default_factory=lambda: [0])  # rounds solved so far
 
 
 def _contact_residuals(contact, f, fv, n_cases, n_steps):
@@ -1008,6 +1018,28 @@ def _first_length(ctx, s, idx, start, n_valid, t_dwell, hold_step, full) -> int:
     return min(full, max(PREFIX_STEPS, int(hold_step.max()) + 2))
 
 
+class Workspace:
+    """Scratch arrays kept from one :func:`solve_liftoff` call to the next.
+
+    A campaign solves batch after batch of one shape; fresh arrays of tens of MB each are
+    fresh ``mmap`` pages the kernel faults in and zeroes (measured: about half the liftoff
+    solve of a 16-case default batch). Arrays are keyed by their use and grown on demand,
+    so a worker's memory stays at the largest batch's. Not thread safe: one per caller.
+    """
+
+    def __init__(self):
+        self._arrays: dict = {}
+
+    def array(self, key, shape, capacity: int = 0) -> np.ndarray:
+        """A float64 array of ``shape`` (C order, contents undefined) for ``key``; a new
+        one holds at least ``capacity`` values (the largest size the key will need)."""
+        n = int(np.prod(shape, dtype=np.int64))
+        a = self._arrays.get(key)
+        if a is None or a.size < n:
+            a = self._arrays[key] = np.empty(max(n, int(capacity), 1))
+        return a[:n].reshape(shape)
+
+
 class _RoundSolver:
     """The recurrence of one round, all cases together, each forcing shifted to start at
     index 0 (past a case's record the last force column repeats), extended on demand."""
@@ -1020,7 +1052,10 @@ class _RoundSolver:
         self.coef = recurrence_coefficients(mset.omega_solve, mset.zeta, ctx.dt)
         rows = len(idx) * self.n_modes
         # 2-D row buffers: every column range of them is a view the kernel writes into
-        self.bufs = [np.empty((rows, self.full)) for _ in range(4)]  # p, d, v, a
+        r = ctx.rounds[0]
+        ctx.rounds[0] += 1
+        self.bufs = [ctx.workspace.array(("round", r, k), (rows, self.full), rows * ctx.n_steps)
+                     for k in range(4)]
         d, v = self.bufs[1], self.bufs[2]
         d[:, 0] = np.concatenate([cases[i].q for i in idx])
         v[:, 0] = np.concatenate([cases[i].qd for i in idx])

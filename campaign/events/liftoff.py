@@ -55,8 +55,8 @@ import pandas as pd
 from mcloads.inputs.forcing import engine_axial_force, engine_thrust, make_batch, parse_liftoff_spec
 from mcloads.models.errors import InputError
 from mcloads.models.library import load_vehicle, vehicle_info
-from mcloads.models.liftoff import (Contact, ModeSet, SparseForce, residual_flexibility_row,
-                                    solve_liftoff)
+from mcloads.models.liftoff import (Contact, ModeSet, SparseForce, Workspace,
+                                    residual_flexibility_row, solve_liftoff)
 from mcloads.models.modal_model import spd_solve
 from mcloads.models.recovery import AccelerationLTM, CaseExtrema, DisplacementLTM
 
@@ -285,6 +285,21 @@ class LiftoffContext(ContextOutputs):
     derived_items: tuple = ()  # names of the derived interface items, in table order
     load_factor_nodes: tuple = ()  # (node, interface name or "") of the load factors
     accel_names: dict = field(default_factory=dict)  # node -> {axis: acceleration item}
+    # scratch arrays of the liftoff solves, reused batch after batch (never shipped)
+    _workspaces: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_workspaces"] = {}
+        return state
+
+    def _workspace(self, axis: str) -> Workspace:
+        """The solves' scratch arrays of one axis (the axial segments stay alive while the
+        lateral model is solved: one workspace each)."""
+        ws = self._workspaces.get(axis)
+        if ws is None:
+            ws = self._workspaces[axis] = Workspace()
+        return ws
 
     # ---- metadata --------------------------------------------------------------
     def model_tables(self) -> dict:
@@ -349,7 +364,8 @@ class LiftoffContext(ContextOutputs):
         hold = forcing.clamp_until
         res_ax = solve_liftoff(ax.sets["pad"], ax.sets["free"], ax.mass, ax.contact, f_ax,
                                self.spec.dt, d0=d0, switch="contact", hold_until=hold,
-                               hold_release=None if hold is None else forcing.holddown_shape)
+                               hold_release=None if hold is None else forcing.holddown_shape,
+                               workspace=self._workspace("axial"))
         if res_ax.hold_force is not None:  # the kept holddown force is an applied force
             values = f_ax.values.copy()
             values[:, list(f_ax.dofs).index(ax.contact.dof), :] += res_ax.hold_force
@@ -364,7 +380,8 @@ class LiftoffContext(ContextOutputs):
         switch = np.where(np.isfinite(t_lift), t_lift, np.inf)
         res_lat = solve_liftoff(lat.sets["pad"], lat.sets["free"], lat.mass, None, f_lat,
                                 self.spec.dt, d0=d0_lat, switch="time",
-                                switch_time=np.concatenate([switch, switch]))
+                                switch_time=np.concatenate([switch, switch]),
+                                workspace=self._workspace("lateral"))
         t1 = time.perf_counter()
         timings["solve"] += t1 - t0
         n = len(case_ids)

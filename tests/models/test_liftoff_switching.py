@@ -319,3 +319,30 @@ def test_prefix_rounds_equal_whole_record_rounds(monkeypatch, prefix):
     monkeypatch.setattr(lo, "PREFIX_STEPS", prefix)
     for k, run in runs.items():
         _same_result(run(), whole[k])
+
+
+def test_workspace_reused_across_calls_gives_the_same_bits():
+    """A campaign passes one Workspace to batch after batch: stale contents from an earlier
+    call (another batch size, other switch steps) never reach a result."""
+    sets = truncated(3)
+    f2 = np.stack([F, F + np.eye(N)[:, [C_DOF]] * (-0.1 * THRUST)])
+    x2 = np.stack([X0, np.linalg.solve(stiffness(True), f2[1][:, 0])])
+
+    def run(f, x, ws=None):
+        return lo.solve_liftoff(sets["pad"], sets["free"], MASS, contact(sets), f, DT, x,
+                                hold_until=0.2 * np.ones(f.shape[:-2]),
+                                hold_release=np.ones(f.shape[:-2] + (N_STEPS,)), workspace=ws)
+    ws = lo.Workspace()
+    fresh = [run(f2, x2), run(f2[1:], x2[1:]), run(f2[:1] * 1.05, x2[:1] * 1.05)]
+    reused = []
+    for f, x in ((f2, x2), (f2[1:], x2[1:]), (f2[:1] * 1.05, x2[:1] * 1.05)):
+        r = run(f, x, ws)
+        # copy before the next call: the segments are views of the workspace
+        reused.append((r.events, [(g.set_name, g.start, g.stop, g.d.copy(), g.a.copy())
+                                  for g in r.segments]))
+    for a, (events, segs) in zip(fresh, reused):
+        assert a.events == events
+        for g, (name, start, stop, d, acc) in zip(a.segments, segs):
+            assert (g.set_name, g.start, g.stop) == (name, start, stop)
+            np.testing.assert_array_equal(g.d, d)
+            np.testing.assert_array_equal(g.a, acc)
