@@ -591,15 +591,17 @@ class CaseExtrema:
     parts : bool
         Segments are :class:`AccelerationLTM` (:meth:`parts_segment`): the pseudostatic
         and dynamic parts are reduced, not their sum.
+    buffers : dict, optional
+        Block buffers shared with other (sequential) instances, e.g. every case of a batch.
     """
 
-    def __init__(self, n_out: int, history_items=None, *, parts: bool = False):
+    def __init__(self, n_out: int, history_items=None, *, parts: bool = False, buffers=None):
         self.n_out = _positive_int(n_out, "n_out")
         self._names = ("pseudostatic", "dynamic") if parts else ("total",)
         self._run = {k: _Running(self.n_out) for k in self._names}
         self._items = _items(history_items, self.n_out)
         self._hist = {k: [] for k in self._names}
-        self._bufs: dict = {}
+        self._bufs: dict = {} if buffers is None else buffers
         self.n_steps = 0
 
     def _buf(self, key, rows) -> np.ndarray:

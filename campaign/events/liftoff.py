@@ -466,10 +466,11 @@ class LiftoffContext(ContextOutputs):
                      else (axm.kept_loads if kept is not None and axm.kept_loads else None))
         accel_rows = (range(len(axm.accel_items)) if keep
                       else (axm.kept_accels if kept is not None and axm.kept_accels else None))
+        bufs = {}  # block buffers of every case (one case at a time)
         for c in range(n_cases):
-            rec = CaseExtrema(len(axm.load_items), history_items=load_rows)
-            prt = CaseExtrema(len(axm.parts_items), parts=True) if parts else None
-            acc = (CaseExtrema(len(axm.accel_items), history_items=accel_rows)
+            rec = CaseExtrema(len(axm.load_items), history_items=load_rows, buffers=bufs)
+            prt = CaseExtrema(len(axm.parts_items), parts=True, buffers=bufs) if parts else None
+            acc = (CaseExtrema(len(axm.accel_items), history_items=accel_rows, buffers=bufs)
                    if axm.accel_items else None)
             for seg in per_case[c]:
                 r = axm.recovery[seg.set_name]
