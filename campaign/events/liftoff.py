@@ -47,7 +47,7 @@ directional peaks ``M_21-22_at21:dir045`` and load factors ``N_101``, ``N_101:la
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
@@ -107,6 +107,7 @@ class AxisModels:
     contact: Contact | None = None
     kept_loads: tuple = ()   # indices in load_items whose histories every case keeps
     kept_accels: tuple = ()  # indices in accel_items whose histories every case keeps
+    load_index: np.ndarray | None = None  # load item -> row of the (distinct-row) load LTMs
 
     def dof_index(self, name: str) -> int:
         node, dof = name.split(":")
@@ -247,8 +248,30 @@ def build_axis(cfg, axis: str, forced_dofs: tuple,
         contact = Contact(dof=int(i), k=k, residual=residual)
     kept_loads = tuple(load_items.index(n) for n in required if n in load_items)
     kept_accels = tuple(accel_items.index(n) for n in required if n in accel_items)
+    # Items whose load rows are the same bits on both sets (the moment at a node from the
+    # elements on either side, ...) are recovered once: one product row per distinct row.
+    keep, load_index = distinct_rows([recovery[n].loads for n in ("pad", "free")])
+    for name, r in recovery.items():
+        l0 = None if r.loads.l0 is None else r.loads.l0[keep]
+        recovery[name] = replace(r, loads=DisplacementLTM(r.loads.ltm_md[keep], l0))
     return AxisModels(axis, pad, free, sets, mass, load_items, accel_items, parts_items,
-                      tuple(forced_dofs), gravity, recovery, contact, kept_loads, kept_accels)
+                      tuple(forced_dofs), gravity, recovery, contact, kept_loads, kept_accels,
+                      load_index)
+
+
+def distinct_rows(ltms) -> tuple[np.ndarray, np.ndarray]:
+    """``(keep, index)``: the rows of the first occurrence of each distinct row (bit for bit)
+    of the DisplacementLTMs ``ltms`` taken together (LTM and offset of every set), in
+    order, and for each row the position of its distinct row in ``keep``."""
+    n = ltms[0].n_out
+    key = np.hstack([np.hstack([l.ltm_md, np.zeros((n, 1)) if l.l0 is None else l.l0[:, None]])
+                     for l in ltms])
+    bits = np.ascontiguousarray(key).view(np.uint64)  # bitwise: 0.0 and -0.0 differ
+    _, first, inverse = np.unique(bits, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")  # distinct rows by first occurrence
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return first[order], rank[np.asarray(inverse).reshape(-1)]
 
 
 def launcher_contact_stiffness(vehicle: str, pad, free, i: int) -> float:
@@ -467,8 +490,12 @@ class LiftoffContext(ContextOutputs):
         accel_rows = (range(len(axm.accel_items)) if keep
                       else (axm.kept_accels if kept is not None and axm.kept_accels else None))
         bufs = {}  # block buffers of every case (one case at a time)
+        index = axm.load_index  # item -> distinct row recovered
+        n_rows = len(axm.load_items) if index is None else int(index.max()) + 1
+        hist_rows = (load_rows if load_rows is None or index is None
+                     else index[np.asarray(load_rows, dtype=int)])
         for c in range(n_cases):
-            rec = CaseExtrema(len(axm.load_items), history_items=load_rows, buffers=bufs)
+            rec = CaseExtrema(n_rows, history_items=hist_rows, buffers=bufs)
             prt = CaseExtrema(len(axm.parts_items), parts=True, buffers=bufs) if parts else None
             acc = (CaseExtrema(len(axm.accel_items), history_items=accel_rows, buffers=bufs)
                    if axm.accel_items else None)
@@ -483,7 +510,7 @@ class LiftoffContext(ContextOutputs):
                 if acc is not None:
                     acc.segment(r.accel, t[sl], _rows_fill(seg.a))
             suffix = suffixes[c] if suffixes else ""
-            rows.add(case_ids[c], names(axm.load_items, suffix), rec.result())
+            rows.add(case_ids[c], names(axm.load_items, suffix), _expand(rec.result(), index))
             if keep:
                 histories.update(zip((n + suffix for n in axm.load_items), rec.histories()))
             if prt is not None:
@@ -588,6 +615,14 @@ class LiftoffContext(ContextOutputs):
             rows.extend((cid, name, float(v[k])) for name, v in drivers.items() if np.isfinite(v[k]))
         return rows
 
+
+
+def _expand(ext, index):
+    """Extrema of the distinct rows taken to every item (``index``: item -> row)."""
+    if index is None:
+        return ext
+    return type(ext)(ext.max[:, index], ext.min[:, index], ext.t_max[:, index],
+                     ext.t_min[:, index])
 
 
 def _rows_fill(x):

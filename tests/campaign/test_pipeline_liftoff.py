@@ -243,3 +243,63 @@ def test_unsymmetric_release_moment_follows_the_solved_clamp_force():
     assert np.all(np.abs(ratio - 1) > 1e-3)  # the bounce at release moves it off the static
     np.testing.assert_allclose(values["pitch"][:, j], forcing.values["pitch"][:, j]
                                * ratio[:, None], rtol=1e-12, atol=1e-9)
+
+
+def test_distinct_rows_bitwise_first_occurrence():
+    from mcloads.campaign.events.liftoff import distinct_rows
+    from mcloads.models.recovery import DisplacementLTM
+
+    a = np.array([[1.0, 2.0], [3.0, 4.0], [1.0, 2.0], [0.0, 1.0], [-0.0, 1.0], [3.0, 4.0]])
+    b = a.copy()
+    b[5, 0] = 3.0 + 1e-15  # differs on the other set: a distinct row
+    keep, index = distinct_rows([DisplacementLTM(a), DisplacementLTM(b, np.zeros(6))])
+    assert keep.tolist() == [0, 1, 3, 4, 5]  # 0.0 and -0.0 are not the same bits
+    assert index.tolist() == [0, 1, 0, 2, 3, 4]
+    np.testing.assert_array_equal(a[keep][index], a)
+
+
+def test_distinct_load_rows_change_extrema_by_round_off_only(monkeypatch):
+    """Each distinct load row is recovered once (liftoff.distinct_rows); against every row
+    recovered on its own the extrema agree to round-off of the item's peak and every time
+    of an extreme is the same; items sharing a row get the same bits."""
+    from mcloads.campaign.events import liftoff as pipeline
+
+    cfg, ctx = context()
+    ids = [0, 1, 2]
+    forcing = make_batch(ctx.spec, ids)
+    frames, _ = ctx._solve_and_recover(ids, forcing, {"solve": 0.0, "recovery": 0.0})
+    lean = pd_concat(frames)
+    assert ctx.lateral.load_index is not None
+    assert int(ctx.lateral.load_index.max()) + 1 < len(ctx.lateral.load_items)  # fewer rows
+
+    def every_row(ltms):
+        n = ltms[0].n_out
+        return np.arange(n), np.arange(n)
+    monkeypatch.setattr(pipeline, "distinct_rows", every_row)
+    ctx_all = build_context(cfg)
+    frames, _ = ctx_all._solve_and_recover(ids, forcing, {"solve": 0.0, "recovery": 0.0})
+    full = pd_concat(frames)
+    assert (lean.item.values == full.item.values).all()
+    peak = np.maximum(np.abs(full["max"].values), np.abs(full["min"].values))
+    for col in ("max", "min"):
+        assert np.all(np.abs(lean[col].values - full[col].values) <= 1e-15 * peak)
+    for col in ("t_max", "t_min"):
+        np.testing.assert_array_equal(lean[col].values, full[col].values)
+    # items of one distinct row: the same bits
+    lat = ctx.lateral
+    names = np.asarray(lat.load_items)
+    groups = defaultdict(list)
+    for name, row in zip(names, lat.load_index):
+        groups[int(row)].append(name + ":yaw")
+    sel = lean[lean.case_id == 0].set_index("item")
+    shared = [g for g in groups.values() if len(g) > 1]
+    assert shared
+    for g in shared:
+        assert (sel.loc[g, "max"].values == sel.loc[g[0], "max"]).all()
+
+
+def pd_concat(frames):
+    import pandas as pd
+
+    return pd.concat(frames, ignore_index=True).sort_values(["case_id", "item"],
+                                                            kind="mergesort").reset_index(drop=True)
