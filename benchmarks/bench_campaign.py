@@ -28,8 +28,9 @@ the current ``load_avg_1min`` (a load above 0 means other work shared the cores)
                        switch as the cause of the remaining difference.
 ``floor``              computed per-case floor, measured here: (a) the FLOPs of the recovery
                        products of one case (2 rows cols steps per LTM product and segment:
-                       loads, accelerations and the interface items' parts, axial and both
-                       lateral planes) at the dgemm rate of a 2048^3 product; (b) one read of
+                       the distinct load rows the project recovers, accelerations and the
+                       interface items' parts, axial and both lateral planes) at the dgemm
+                       rate of a 2048^3 product; (b) one read of
                        every recovered value (items-table rows x steps, float64) at the read
                        bandwidth of ``np.max`` over a 200 MB array; (c) the minimal mode-steps
                        of one case (pad set up to liftoff + free set after it, axial and each
@@ -171,6 +172,15 @@ class AxisLoop:
 
         dt = self.dt = ctx.spec.dt
         self.axm = axm
+        # every load item's own LTM row (the project recovers each distinct row once,
+        # axm.load_index; a pyyeti user's loop multiplies the whole LTM)
+        idx = axm.load_index
+        self.loads = {}
+        for name, r in axm.recovery.items():
+            ltm, l0 = r.loads.ltm_md, r.loads.l0
+            if idx is not None:
+                ltm, l0 = np.ascontiguousarray(ltm[idx]), None if l0 is None else l0[idx]
+            self.loads[name] = (ltm, l0)
         self.pad, self.free = axm.sets["pad"], axm.sets["free"]
         self.mass = mass = np.asarray(axm.mass)
         self.solvers = {}
@@ -267,9 +277,10 @@ class AxisLoop:
             z = [f, qdd]
             if r.rigid_cols is not None:
                 z.append(d[r.rigid_cols])
-            x = r.loads.ltm_md @ np.concatenate(z)
-            if r.loads.l0 is not None:
-                x += r.loads.l0[:, None]
+            ltm, l0 = self.loads[name]
+            x = ltm @ np.concatenate(z)
+            if l0 is not None:
+                x += l0[:, None]
             loads.append(x)
             if r.accel is not None:
                 accels.append(r.accel.ltm_md @ a)
