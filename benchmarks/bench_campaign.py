@@ -174,7 +174,7 @@ class AxisLoop:
         self.axm = axm
         # every load item's own LTM row (the project recovers each distinct row once,
         # axm.load_index; a pyyeti user's loop multiplies the whole LTM)
-        idx = axm.load_index
+        idx = getattr(axm, "load_index", None)  # None before the distinct rows (cfef028)
         self.loads = {}
         for name, r in axm.recovery.items():
             ltm, l0 = r.loads.ltm_md, r.loads.l0
@@ -606,6 +606,9 @@ def main(argv=None):
     ap.add_argument("--batch-size", type=int, default=16)
     ap.add_argument("--loop-cases", type=int, default=24)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--rates-only", action="store_true",
+                    help="only the campaign rates (no pyyeti needed): run it with another "
+                         "installation's python for a before/after line")
     args = ap.parse_args(argv)
     if args.quick:
         args.cases, args.batch_size, args.loop_cases = 32, 8, 6
@@ -631,6 +634,8 @@ def main(argv=None):
              steady_ms_per_case=round(1e3 / r["steady"], 2), cases=args.cases)
     emit(measurement="campaign_speedup", speedup_2_vs_1_steady=round(two["steady"] / one["steady"], 3),
          speedup_2_vs_1_wall=round(one["wall"] / two["wall"], 3), target=1.8)
+    if args.rates_only:
+        return
 
     ctx = pipeline.build_context(cfg)
     loop = PyyetiLoop(ctx)
