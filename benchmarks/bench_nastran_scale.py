@@ -351,34 +351,8 @@ residual_fraction = {{ dist = "uniform", lower = 0.02, upper = 0.06 }}
 
 # ---- memory probes -----------------------------------------------------------------------
 
-def _status_kb(pid, key: str) -> int:
-    try:
-        with open(f"/proc/{pid}/status") as fh:
-            for line in fh:
-                if line.startswith(key + ":"):
-                    return int(line.split()[1])
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0
-
-
-def _descendants(pid: int) -> list[int]:
-    """Every live descendant of ``pid`` (from the parent links in /proc/*/stat)."""
-    parent = {}
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    parent[int(entry)] = int(fh.read().rsplit(")", 1)[1].split()[1])
-            except (OSError, ValueError, IndexError):
-                continue
-    out, frontier = [], [pid]
-    while frontier:
-        pid = frontier.pop()
-        kids = [c for c, pp in parent.items() if pp == pid]
-        out += kids
-        frontier += kids
-    return out
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_scale import _descendants, _status_kb  # noqa: E402  (the same /proc probes)
 
 
 def _cmdline(pid: int) -> str:
