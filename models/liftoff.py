@@ -950,11 +950,9 @@ def _advance_round(ctx, s, idx, cases, segments, events):
     length = _first_length(ctx, s, idx, start, n_valid, t_dwell, hold_step, run.full)
     while True:
         d, v, a = run.advance(length)
-        t_grid = (start[:, None] + np.arange(length)[None, :]) * ctx.dt
+        t_grid = _t_grid(ctx, start, length)
         cond, xc = _switch_condition(ctx, s, idx, d, t_grid, cases)
-        j_ax = np.arange(length)[None, :]
-        after_dwell = t_grid >= t_dwell[:, None] - ROOT_TOL * ctx.dt
-        eligible = cond & (j_ax >= 1) & (j_ax < n_valid[:, None]) & after_dwell
+        eligible = _eligible(ctx, cond, t_grid, n_valid, t_dwell)
         if xc is not None:
             eligible &= _physical_reversal(ctx, s, idx, cases, xc, cond)
         has = eligible.any(axis=1)
@@ -994,6 +992,19 @@ PREFIX_STEPS = 256
 """First prefix of a contact-switch round [steps], doubled until every switch is inside."""
 
 
+def _t_grid(ctx, start, length) -> np.ndarray:
+    """Times [s] of a round's first ``length`` steps, per case (n, length)."""
+    return (start[:, None] + np.arange(length)[None, :]) * ctx.dt
+
+
+def _eligible(ctx, cond, t_grid, n_valid, t_dwell) -> np.ndarray:
+    """Steps where the switch may happen: the condition holds at the step end, inside the
+    case's record, after the first step and after the dwell."""
+    j_ax = np.arange(t_grid.shape[1])[None, :]
+    after_dwell = t_grid >= t_dwell[:, None] - ROOT_TOL * ctx.dt
+    return cond & (j_ax >= 1) & (j_ax < n_valid[:, None]) & after_dwell
+
+
 def _hold_step(ctx, c) -> int:
     """Segment-relative grid step of a pending hold end (:func:`_hold_end`), else -1."""
     if not c.hold_pending:
@@ -1006,11 +1017,9 @@ def _first_length(ctx, s, idx, start, n_valid, t_dwell, hold_step, full) -> int:
     if ctx.switch == "time":
         if s == 1:
             return full
-        t_grid = (start[:, None] + np.arange(full)[None, :]) * ctx.dt
-        j_ax = np.arange(full)[None, :]
-        eligible = ((t_grid >= ctx.t_release[idx][:, None]) & (j_ax >= 1)
-                    & (j_ax < n_valid[:, None])
-                    & (t_grid >= t_dwell[:, None] - ROOT_TOL * ctx.dt))
+        t_grid = _t_grid(ctx, start, full)
+        cond = t_grid >= ctx.t_release[idx][:, None]  # _switch_condition's, without d
+        eligible = _eligible(ctx, cond, t_grid, n_valid, t_dwell)
         has = eligible.any(axis=1)
         if not has.all():
             return full
@@ -1054,7 +1063,10 @@ class _RoundSolver:
         # 2-D row buffers: every column range of them is a view the kernel writes into
         r = ctx.rounds[0]
         ctx.rounds[0] += 1
-        self.bufs = [ctx.workspace.array(("round", r, k), (rows, self.full), rows * ctx.n_steps)
+        # every case from step 0 (a first round): the modal forces are the rows as they are
+        self.direct = len(idx) == ctx.p[s].shape[0] and not start.any()
+        self.bufs = [ctx.p[s].reshape(rows, ctx.n_steps) if k == 0 and self.direct else
+                     ctx.workspace.array(("round", r, k), (rows, self.full), rows * ctx.n_steps)
                      for k in range(4)]
         d, v = self.bufs[1], self.bufs[2]
         d[:, 0] = np.concatenate([cases[i].q for i in idx])
@@ -1068,11 +1080,12 @@ class _RoundSolver:
         if length > lo:
             m = self.n_modes
             for n, (i, s0) in enumerate(zip(self.idx, self.start)):
-                top = min(s0 + length, self.n_steps)  # the case's own columns ...
+                if self.direct:
+                    break
                 rows = slice(n * m, (n + 1) * m)
-                have = max(0, min(length, top - s0) - lo)
+                have = max(0, min(s0 + length, self.n_steps) - s0 - lo)  # its own columns,
                 p[rows, lo:lo + have] = self.p_set[i, :, s0 + lo:s0 + lo + have]
-                if lo + have < length:  # ... then its last column repeated
+                if lo + have < length:  # then its last column repeated
                     p[rows, lo + have:length] = self.p_set[i, :, self.n_steps - 1][:, None]
             c0 = max(lo - 1, 0)  # overlap one column: the last solved state
             run_recurrence(self.coef, *(b[:, c0:length] for b in self.bufs), self.n_modes)
