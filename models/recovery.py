@@ -545,29 +545,22 @@ class LoadRecovery:
 
 
 class _Running:
-    """Running first-occurrence max/min and their times of one case, (n_out,) arrays."""
+    """One case's :class:`ExtremaAccumulator` and the scratch of a block's reduction."""
 
     def __init__(self, n_out: int):
-        self.max, self.min = np.full(n_out, -np.inf), np.full(n_out, np.inf)
-        self.t_max, self.t_min = np.full(n_out, np.nan), np.full(n_out, np.nan)
+        self.acc = ExtremaAccumulator(1, n_out)
         self.arg = np.empty((2, n_out), np.intp)
         self.val = np.empty((2, n_out))
 
     def fold(self, tb: np.ndarray) -> None:
         """Fold the block extrema in ``arg``/``val`` (times ``tb``), as LoadRecovery does."""
-        val, arg = self.val, self.arg
-        if not np.isfinite(val).all():  # argmax stops at a NaN: it shows in the values
-            raise InputError("loads", "finite loads", detail="NaN or inf found")
-        up = val[0] > self.max
-        np.copyto(self.max, val[0], where=up)
-        np.copyto(self.t_max, tb[arg[0]], where=up)
-        down = val[1] < self.min
-        np.copyto(self.min, val[1], where=down)
-        np.copyto(self.t_min, tb[arg[1]], where=down)
+        (i_max, i_min), (v_max, v_min) = self.arg, self.val
+        self.acc._fold(slice(0, 1), v_max[None], i_max[None], v_min[None], i_min[None], tb,
+                       "loads")
+        self.acc._commit(tb)
 
     def extrema(self) -> Extrema:
-        return Extrema(self.max[None].copy(), self.min[None].copy(),
-                       self.t_max[None].copy(), self.t_min[None].copy())
+        return self.acc.result()
 
 
 class CaseExtrema:

@@ -107,7 +107,7 @@ class AxisModels:
     contact: Contact | None = None
     kept_loads: tuple = ()   # indices in load_items whose histories every case keeps
     kept_accels: tuple = ()  # indices in accel_items whose histories every case keeps
-    load_index: np.ndarray | None = None  # load item -> row of the (distinct-row) load LTMs
+    load_index: np.ndarray = None  # load item -> its row of the (distinct-row) load LTMs
 
     def dof_index(self, name: str) -> int:
         node, dof = name.split(":")
@@ -491,9 +491,8 @@ class LiftoffContext(ContextOutputs):
                       else (axm.kept_accels if kept is not None and axm.kept_accels else None))
         bufs = {}  # block buffers of every case (one case at a time)
         index = axm.load_index  # item -> distinct row recovered
-        n_rows = len(axm.load_items) if index is None else int(index.max()) + 1
-        hist_rows = (load_rows if load_rows is None or index is None
-                     else index[np.asarray(load_rows, dtype=int)])
+        n_rows = int(index.max()) + 1
+        hist_rows = None if load_rows is None else index[np.asarray(load_rows, dtype=int)]
         for c in range(n_cases):
             rec = CaseExtrema(n_rows, history_items=hist_rows, buffers=bufs)
             prt = CaseExtrema(len(axm.parts_items), parts=True, buffers=bufs) if parts else None
@@ -619,8 +618,6 @@ class LiftoffContext(ContextOutputs):
 
 def _expand(ext, index):
     """Extrema of the distinct rows taken to every item (``index``: item -> row)."""
-    if index is None:
-        return ext
     return type(ext)(ext.max[:, index], ext.min[:, index], ext.t_max[:, index],
                      ext.t_min[:, index])
 
