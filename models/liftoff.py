@@ -1013,7 +1013,8 @@ def _hold_step(ctx, c) -> int:
 
 
 def _first_length(ctx, s, idx, start, n_valid, t_dwell, hold_step, full) -> int:
-    """Steps of the round's first prefix: exact for an imposed switch time, else a guess."""
+    """Steps of the round's first prefix: exact for an imposed switch time; the whole record
+    on the free set; on the pad set a first guess, doubled as needed."""
     if ctx.switch == "time":
         if s == 1:
             return full
@@ -1024,6 +1025,8 @@ def _first_length(ctx, s, idx, start, n_valid, t_dwell, hold_step, full) -> int:
         if not has.all():
             return full
         return min(full, int(np.argmax(eligible, axis=1).max()) + 1)
+    if s == 1:  # off the launcher: most cases stay free to the end of the record
+        return full
     return min(full, max(PREFIX_STEPS, int(hold_step.max()) + 2))
 
 
@@ -1059,22 +1062,39 @@ class _RoundSolver:
         self.p_set, self.idx, self.start, self.n_steps = ctx.p[s], idx, start, ctx.n_steps
         self.n_modes = mset.omega_solve.size
         self.coef = recurrence_coefficients(mset.omega_solve, mset.zeta, ctx.dt)
-        rows = len(idx) * self.n_modes
-        # 2-D row buffers: every column range of them is a view the kernel writes into
-        r = ctx.rounds[0]
+        self.rows = len(idx) * self.n_modes
+        self.ws, self.round = ctx.workspace, ctx.rounds[0]
         ctx.rounds[0] += 1
         # every case from step 0 (a first round): the modal forces are the rows as they are
         self.direct = len(idx) == ctx.p[s].shape[0] and not start.any()
-        self.bufs = [ctx.p[s].reshape(rows, ctx.n_steps) if k == 0 and self.direct else
-                     ctx.workspace.array(("round", r, k), (rows, self.full), rows * ctx.n_steps)
-                     for k in range(4)]
-        d, v = self.bufs[1], self.bufs[2]
-        d[:, 0] = np.concatenate([cases[i].q for i in idx])
-        v[:, 0] = np.concatenate([cases[i].qd for i in idx])
-        self.done = 0  # columns solved
+        self.p_direct = ctx.p[s].reshape(self.rows, ctx.n_steps) if self.direct else None
+        self.q0 = np.concatenate([cases[i].q for i in idx])
+        self.qd0 = np.concatenate([cases[i].qd for i in idx])
+        self.bufs, self.width, self.done = None, 0, 0  # columns held, columns solved
+        self.grown = 0  # buffers taken so far
+
+    def _grow(self, width):
+        """2-D row buffers (p, d, v, a) of ``width`` columns holding the columns solved so
+        far: every column range of them is a view the kernel writes into. Each growth has
+        its own workspace arrays (a wider one never overwrites the narrower one it copies),
+        reused by the same round and growth of the next batch (room for twice the width)."""
+        g, self.grown = self.grown, self.grown + 1
+        room = self.rows * min(self.n_steps, 2 * width)
+        new = [self.p_direct if k == 0 and self.direct else
+               self.ws.array(("round", self.round, k, g), (self.rows, width), room)
+               for k in range(4)]
+        if self.bufs is None:
+            new[1][:, 0], new[2][:, 0] = self.q0, self.qd0
+        else:
+            for k in range(4):
+                if not (k == 0 and self.direct):
+                    new[k][:, :self.done] = self.bufs[k][:, :self.done]
+        self.bufs, self.width = new, width
 
     def advance(self, length):
         """Solve up to ``length`` columns; ``(d, v, a)`` of shape (n, n_modes, length)."""
+        if length > self.width:
+            self._grow(length)
         p = self.bufs[0]
         lo = self.done
         if length > lo:
@@ -1090,7 +1110,7 @@ class _RoundSolver:
             c0 = max(lo - 1, 0)  # overlap one column: the last solved state
             run_recurrence(self.coef, *(b[:, c0:length] for b in self.bufs), self.n_modes)
             self.done = length
-        shape = (len(self.idx), self.n_modes, self.full)
+        shape = (len(self.idx), self.n_modes, self.width)
         return tuple(b.reshape(shape)[:, :, :length] for b in self.bufs[1:])
 
 
