@@ -200,6 +200,14 @@ class ModalModel:
         """Mask of elastic modes."""
         return ~self.rigid
 
+    _DERIVED = ("ltm_f", "ltm_a", "ltm_q", "ltm_md")
+    """Cached matrices derived from the fields (each rebuilt on demand, the same bits: one
+    BLAS thread): a pickled model (a campaign context shipped to its workers) leaves them
+    out. For a Nastran-size model they are 0.1 GB each (n_out x n_dof)."""
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
+
     @cached_property
     def output_names(self) -> tuple:
         return tuple(o.name for o in self.outputs)

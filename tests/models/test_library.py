@@ -243,3 +243,21 @@ def test_flight_condition_against_table_5_1_and_5_3():
     z = v.flight_damping("flight", fl.n_modes, fl.rigid)
     pct = v.reference_table("table_5_3").damping_percent_critical.to_numpy(float) / 100.0
     assert np.all(z[:2] == 0.0) and np.array_equal(z[2:17], pct) and np.all(z[17:] == pct[-1])
+
+
+def test_pickled_model_leaves_out_derived_matrices_and_rebuilds_the_same_bits():
+    """A campaign ships its models to the workers: the cached derived LTMs (n_out x n_dof
+    each at Nastran size) stay behind and are rebuilt on demand, bit for bit."""
+    import pickle
+
+    from mcloads.models.library import load_vehicle
+
+    model = load_vehicle("atlas-centaur-surveyor", axis="lateral", condition="pad")
+    derived = {k: np.array(getattr(model, k)) for k in model._DERIVED}  # cached now
+    assert all(k in model.__dict__ for k in model._DERIVED)
+    copy = pickle.loads(pickle.dumps(model))
+    assert not any(k in copy.__dict__ for k in model._DERIVED)
+    with_derived = len(pickle.dumps(dict(model.__dict__)))  # what the default state was
+    assert len(pickle.dumps(model)) <= with_derived - sum(a.nbytes for a in derived.values())
+    for k, a in derived.items():
+        np.testing.assert_array_equal(getattr(copy, k), a)
