@@ -626,16 +626,21 @@ def _check_state(x, shape, where):
     return x
 
 
-def _check_sets(pad, free, mass, contact, force, switch, contact_required):
+def _check_sets(pad, free, mass, contact, force, switch, contact_required, ws=None):
     for where, s in (("pad", pad), ("free", free)):
         if not isinstance(s, ModeSet):
             raise InputError(where, "a ModeSet", type(s).__name__)
     n_dof = pad.phi.shape[0]
     if free.phi.shape[0] != n_dof:
         raise InputError("free.phi", f"{n_dof} rows (the pad set's DOF count)", free.phi.shape)
+    given = mass
     mass = _check_mass(mass, n_dof)
     for where, s in (("pad", pad), ("free", free)):
-        _check_normalised(s, mass, where)
+        if ws is None:
+            _check_normalised(s, mass, where)
+        else:  # checked once per (set, mass) of the caller: phi' M phi is O(n_dof^2 n_modes)
+            ws.memo(("normalised", where), (s, given),
+                    lambda s=s, where=where: _check_normalised(s, mass, where))
     f = _check_force(force, n_dof)
     if switch not in ("contact", "time"):
         raise InputError("switch", '"contact" or "time"', switch)
@@ -735,7 +740,9 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
     -------
     LiftoffResult
     """
-    mass, f = _check_sets(pad, free, mass, contact, force, switch, switch == "contact")
+    ws = workspace if workspace is not None else Workspace()
+    mass, f = _check_sets(pad, free, mass, contact, force, switch, switch == "contact",
+                          workspace)
     _check_dt(dt)
     min_dwell = DWELL_STEPS * float(dt) if min_dwell is None else min_dwell
     if not (np.isscalar(min_dwell) and min_dwell >= 0):
@@ -752,7 +759,6 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
 
     sets = (pad, free)
     # Per-case products of one fixed shape: a case's bits never depend on the batch.
-    ws = workspace if workspace is not None else Workspace()
     p = [_modal_forces(st.phi, f, fv, n_cases, n_steps,
                        ws.array(("p", k), (n_cases, st.phi.shape[1], n_steps)))
          for k, st in enumerate(sets)]
@@ -772,7 +778,7 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
     rdof = [0.0, 0.0]
     if contact is not None and contact.residual is not None:
         rdof = [float(contact.row(np.asarray(r, float)[:, None])[0]) for r in contact.residual]
-    resid = [st.residual_flexibility() for st in sets]
+    resid = [ws.memo(("resid", k), (st,), st.residual_flexibility) for k, st in enumerate(sets)]
     ctx = _Context(sets, p, rows, mass, dt, n_steps, switch, t_rel, recontact, min_dwell, xres,
                    None if contact is None else float(contact.k), shape, rdof, resid,
                    f if sparse else None, fv, contact, workspace=ws)
@@ -1041,6 +1047,18 @@ class Workspace:
 
     def __init__(self):
         self._arrays: dict = {}
+        self._memo: dict = {}
+
+    def memo(self, key, objs: tuple, compute):
+        """``compute()``, or its value kept from a call with the same objects (``is``) under
+        ``key``: per-set constants of a caller that passes the same sets every batch."""
+        hit = self._memo.get(key)
+        if hit is not None and len(hit[0]) == len(objs) and all(
+                a is b for a, b in zip(hit[0], objs)):
+            return hit[1]
+        value = compute()
+        self._memo[key] = (objs, value)
+        return value
 
     def array(self, key, shape, capacity: int = 0) -> np.ndarray:
         """A float64 array of ``shape`` (C order, contents undefined) for ``key``; a new

@@ -346,3 +346,28 @@ def test_workspace_reused_across_calls_gives_the_same_bits():
             assert (g.set_name, g.start, g.stop) == (name, start, stop)
             np.testing.assert_array_equal(g.d, d)
             np.testing.assert_array_equal(g.a, acc)
+
+
+def test_workspace_keeps_per_set_constants_for_the_same_sets(monkeypatch):
+    """With a workspace the normalisation check and the residual flexibility are computed
+    once per (set, mass) the caller passes batch after batch; other sets are checked anew
+    (a set that is not mass-normalised still fails)."""
+    sets = truncated(3)
+    calls = []
+    real = lo.ModeSet.residual_flexibility
+
+    def counted(self):
+        calls.append(self.name)
+        return real(self)
+    monkeypatch.setattr(lo.ModeSet, "residual_flexibility", counted)
+    ws = lo.Workspace()
+    first = lo.solve_liftoff(sets["pad"], sets["free"], MASS, contact(sets), F, DT, X0,
+                             workspace=ws)
+    events = list(first.events)
+    again = lo.solve_liftoff(sets["pad"], sets["free"], MASS, contact(sets), F, DT, X0,
+                             workspace=ws)
+    assert calls == ["pad", "free"] and again.events == events
+    bad = lo.ModeSet(2.0 * sets["pad"].phi, sets["pad"].omega, sets["pad"].zeta,
+                     sets["pad"].rigid, "pad", sets["pad"].flex)
+    with pytest.raises(lo.InputError, match="mass-normalised"):
+        lo.solve_liftoff(bad, sets["free"], MASS, contact(sets), F, DT, X0, workspace=ws)
