@@ -626,7 +626,7 @@ def _check_state(x, shape, where):
     return x
 
 
-def _check_sets(pad, free, mass, contact, force, switch, contact_required, ws=None):
+def _check_sets(pad, free, mass, contact, force, switch, contact_required, ws):
     for where, s in (("pad", pad), ("free", free)):
         if not isinstance(s, ModeSet):
             raise InputError(where, "a ModeSet", type(s).__name__)
@@ -636,11 +636,9 @@ def _check_sets(pad, free, mass, contact, force, switch, contact_required, ws=No
     given = mass
     mass = _check_mass(mass, n_dof)
     for where, s in (("pad", pad), ("free", free)):
-        if ws is None:
-            _check_normalised(s, mass, where)
-        else:  # checked once per (set, mass) of the caller: phi' M phi is O(n_dof^2 n_modes)
-            ws.memo(("normalised", where), (s, given),
-                    lambda s=s, where=where: _check_normalised(s, mass, where))
+        # once per (set, mass) of a caller's workspace: phi' M phi is O(n_dof^2 n_modes)
+        ws.memo(("normalised", where), (s, given),
+                lambda s=s, where=where: _check_normalised(s, mass, where))
     f = _check_force(force, n_dof)
     if switch not in ("contact", "time"):
         raise InputError("switch", '"contact" or "time"', switch)
@@ -741,8 +739,7 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
     LiftoffResult
     """
     ws = workspace if workspace is not None else Workspace()
-    mass, f = _check_sets(pad, free, mass, contact, force, switch, switch == "contact",
-                          workspace)
+    mass, f = _check_sets(pad, free, mass, contact, force, switch, switch == "contact", ws)
     _check_dt(dt)
     min_dwell = DWELL_STEPS * float(dt) if min_dwell is None else min_dwell
     if not (np.isscalar(min_dwell) and min_dwell >= 0):
