@@ -94,9 +94,11 @@ class Event:
     items : callable
         ``(vehicle, interfaces) -> EventItems``: the item names it produces.
     build_context : callable
-        ``(cfg, fail_cases=()) -> context``: built once per campaign, shipped to every
-        worker (``run_batch``, ``write_static_outputs``, ``run_case_histories``,
-        ``extrema_units``, ``items``).
+        ``(cfg, fail_cases=()) -> context``: built once per campaign (``run_batch``,
+        ``write_static_outputs``, ``run_case_histories``, ``extrema_units``, ``items``)
+        and shipped to every worker; its pickled form may leave out what only the client
+        uses (liftoff: the physical models' LTMs), and must keep ``run_batch`` and
+        ``run_case_histories``.
     check_vehicle : callable, optional
         ``(vehicle, source) -> list of InputError``: what else it needs of a vehicle
         (liftoff: a launcher role with a contact stiffness).

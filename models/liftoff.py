@@ -1039,7 +1039,10 @@ class Workspace:
     A campaign solves batch after batch of one shape; fresh arrays of tens of MB each are
     fresh ``mmap`` pages the kernel faults in and zeroes (measured: about half the liftoff
     solve of a 16-case default batch). Arrays are keyed by their use and grown on demand,
-    so a worker's memory stays at the largest batch's. Not thread safe: one per caller.
+    so a worker's memory stays at the largest batch's: callers that solve one model after
+    another (the axes of a liftoff case) share one, and its size is the largest solve's.
+    The segments of a result are views of these arrays, valid until the next call with
+    the same workspace. Not thread safe: one per caller.
     """
 
     def __init__(self):
@@ -1048,13 +1051,15 @@ class Workspace:
 
     def memo(self, key, objs: tuple, compute):
         """``compute()``, or its value kept from a call with the same objects (``is``) under
-        ``key``: per-set constants of a caller that passes the same sets every batch."""
-        hit = self._memo.get(key)
-        if hit is not None and len(hit[0]) == len(objs) and all(
-                a is b for a, b in zip(hit[0], objs)):
+        ``key``: per-set constants of a caller that passes the same sets every batch (one
+        entry per objects: the axes of a campaign share one workspace). The entry holds the
+        objects, so their ids are never reused while it lives."""
+        ids = (key, tuple(id(o) for o in objs))
+        hit = self._memo.get(ids)
+        if hit is not None and all(a is b for a, b in zip(hit[0], objs)):
             return hit[1]
         value = compute()
-        self._memo[key] = (objs, value)
+        self._memo[ids] = (tuple(objs), value)
         return value
 
     def array(self, key, shape, capacity: int = 0) -> np.ndarray:
@@ -1080,9 +1085,14 @@ class _RoundSolver:
         self.rows = len(idx) * self.n_modes
         self.ws, self.round = ctx.workspace, ctx.rounds[0]
         ctx.rounds[0] += 1
-        # every case from step 0 (a first round): the modal forces are the rows as they are
-        self.direct = len(idx) == ctx.p[s].shape[0] and not start.any()
-        self.p_direct = ctx.p[s].reshape(self.rows, ctx.n_steps) if self.direct else None
+        # consecutive cases from one start (a first round; or a one-case batch, whose pitch
+        # and yaw switch together): the modal forces are read in place, the rows of the
+        # set's array from that column on (a view), not copied into a round buffer
+        i0, s0 = int(idx[0]), int(start[0])
+        self.direct = bool(np.array_equal(idx, np.arange(i0, i0 + len(idx)))
+                           and not (start != s0).any())
+        self.p_direct = (ctx.p[s][i0:i0 + len(idx)].reshape(self.rows, ctx.n_steps)[:, s0:]
+                         if self.direct else None)
         self.q0 = np.concatenate([cases[i].q for i in idx])
         self.qd0 = np.concatenate([cases[i].qd for i in idx])
         self.bufs, self.width, self.done = None, 0, 0  # columns held, columns solved

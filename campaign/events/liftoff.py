@@ -57,7 +57,7 @@ from mcloads.models.errors import InputError
 from mcloads.models.library import load_vehicle, vehicle_info
 from mcloads.models.liftoff import (Contact, ModeSet, SparseForce, Workspace,
                                     residual_flexibility_row, solve_liftoff)
-from mcloads.models.modal_model import spd_solve
+from mcloads.models.modal_model import ModalModel, spd_solve
 from mcloads.models.recovery import AccelerationLTM, CaseExtrema, DisplacementLTM
 
 from ..batch import ExtremaRows, run_batch
@@ -112,6 +112,39 @@ class AxisModels:
     def dof_index(self, name: str) -> int:
         node, dof = name.split(":")
         return self.pad.dof_index(node, dof)
+
+    def __getstate__(self):
+        # A worker solves and recovers: of the physical models it needs only the pad
+        # model's DOFs and static flexibility (the static state). Their physical LTMs
+        # (n_items x n_dof, most of a Nastran-size context) stay with the client, whose
+        # models keep them for the items tables and reruns.
+        state = self.__dict__.copy()
+        state["pad"] = PadStatics.of(self.pad)
+        state["free"] = None
+        return state
+
+
+@dataclass(frozen=True, eq=False)
+class PadStatics:
+    """The part of a pad :class:`~mcloads.models.modal_model.ModalModel` a worker uses:
+    DOF names (``dof_index``) and the static flexibility ``flex_f`` [length/force]."""
+
+    name: str
+    axis: str
+    dof_names: tuple
+    flex_f: np.ndarray
+
+    @classmethod
+    def of(cls, model) -> "PadStatics":
+        return model if isinstance(model, cls) else cls(model.name, model.axis,
+                                                         model.dof_names, model.flex_f)
+
+    @property
+    def n_dof(self) -> int:
+        return len(self.dof_names)
+
+    _dof_lookup = ModalModel._dof_lookup
+    dof_index = ModalModel.dof_index
 
 
 def _take_rows(mat, rows):
@@ -309,20 +342,20 @@ class LiftoffContext(ContextOutputs):
     load_factor_nodes: tuple = ()  # (node, interface name or "") of the load factors
     accel_names: dict = field(default_factory=dict)  # node -> {axis: acceleration item}
     # scratch arrays of the liftoff solves, reused batch after batch (never shipped)
-    _workspaces: dict = field(default_factory=dict, repr=False, compare=False)
+    _workspace: Workspace | None = field(default=None, repr=False, compare=False)
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        state["_workspaces"] = {}
+        state["_workspace"] = None
         return state
 
-    def _workspace(self, axis: str) -> Workspace:
-        """The solves' scratch arrays of one axis (the axial segments stay alive while the
-        lateral model is solved: one workspace each)."""
-        ws = self._workspaces.get(axis)
-        if ws is None:
-            ws = self._workspaces[axis] = Workspace()
-        return ws
+    def workspace(self) -> Workspace:
+        """The solves' scratch arrays: one for both axes. Each axis is recovered before
+        the next is solved (its segments are views of these arrays), so a worker holds the
+        larger axis's arrays, not the sum of both."""
+        if self._workspace is None:
+            self._workspace = Workspace()
+        return self._workspace
 
     # ---- metadata --------------------------------------------------------------
     def model_tables(self) -> dict:
@@ -388,11 +421,20 @@ class LiftoffContext(ContextOutputs):
         res_ax = solve_liftoff(ax.sets["pad"], ax.sets["free"], ax.mass, ax.contact, f_ax,
                                self.spec.dt, d0=d0, switch="contact", hold_until=hold,
                                hold_release=None if hold is None else forcing.holddown_shape,
-                               workspace=self._workspace("axial"))
+                               workspace=self.workspace())
         if res_ax.hold_force is not None:  # the kept holddown force is an applied force
             values = f_ax.values.copy()
             values[:, list(f_ax.dofs).index(ax.contact.dof), :] += res_ax.hold_force
             f_ax = SparseForce(f_ax.dofs, values, f_ax.constant)
+        n = len(case_ids)
+        frames = []
+        kept_ax, kept_lat = ({}, {}) if self.derived_items else (None, None)
+        t1 = time.perf_counter()
+        timings["solve"] += t1 - t0
+        # recovered before the lateral solve: its segments are views of the shared workspace
+        frames.append(self._recover(ax, res_ax, f_ax, case_ids, "", histories, kept_ax))
+        t2 = time.perf_counter()
+        timings["recovery"] += t2 - t1
         t_lift = np.asarray(res_ax.liftoff_time, dtype=float)
         lat = self.lateral
         lat_values = self._release_moments(forcing, res_ax)
@@ -404,13 +446,9 @@ class LiftoffContext(ContextOutputs):
         res_lat = solve_liftoff(lat.sets["pad"], lat.sets["free"], lat.mass, None, f_lat,
                                 self.spec.dt, d0=d0_lat, switch="time",
                                 switch_time=np.concatenate([switch, switch]),
-                                workspace=self._workspace("lateral"))
+                                workspace=self.workspace())
         t1 = time.perf_counter()
-        timings["solve"] += t1 - t0
-        n = len(case_ids)
-        frames = []
-        kept_ax, kept_lat = ({}, {}) if self.derived_items else (None, None)
-        frames.append(self._recover(ax, res_ax, f_ax, case_ids, "", histories, kept_ax))
+        timings["solve"] += t1 - t2
         frames.append(self._recover(lat, res_lat, f_lat, case_ids * 2,
                                     [":pitch"] * n + [":yaw"] * n, histories, kept_lat))
         if self.derived_items:

@@ -303,3 +303,30 @@ def pd_concat(frames):
 
     return pd.concat(frames, ignore_index=True).sort_values(["case_id", "item"],
                                                             kind="mergesort").reset_index(drop=True)
+
+
+def test_shipped_context_leaves_the_physical_models_and_gives_the_same_bits():
+    """What a worker receives (the pickled context): the pad model reduced to its DOFs and
+    static flexibility, no physical LTM (n_items x n_dof) and no free model; its batches,
+    solved axis by axis on one shared workspace batch after batch, give the bits of a
+    fresh context's."""
+    import pickle
+
+    import pandas as pd
+
+    from mcloads.campaign.events.liftoff import PadStatics
+
+    cfg, ctx = context()
+    shipped = pickle.loads(pickle.dumps(ctx))
+    for axm, mine in ((shipped.axial, ctx.axial), (shipped.lateral, ctx.lateral)):
+        assert isinstance(axm.pad, PadStatics) and axm.free is None
+        assert not hasattr(axm.pad, "ltm_d")
+        np.testing.assert_array_equal(axm.pad.flex_f, mine.pad.flex_f)
+        assert axm.dof_index("12:" + ("x" if axm.axis == "longitudinal" else "y")) == \
+            mine.dof_index("12:" + ("x" if mine.axis == "longitudinal" else "y"))
+    batches = ([0, 1, 2], [5], [3, 4, 6, 7])
+    for ids in batches + batches[:1]:  # the workspace grows, shrinks and is reused
+        a = shipped.run_batch(ids)
+        b = build_context(cfg).run_batch(ids)
+        for kind in ("extrema", "events"):
+            pd.testing.assert_frame_equal(a._frame(kind), b._frame(kind))

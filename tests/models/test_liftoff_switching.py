@@ -367,7 +367,47 @@ def test_workspace_keeps_per_set_constants_for_the_same_sets(monkeypatch):
     again = lo.solve_liftoff(sets["pad"], sets["free"], MASS, contact(sets), F, DT, X0,
                              workspace=ws)
     assert calls == ["pad", "free"] and again.events == events
+    # a second model on the same workspace (the other axis of a campaign): its own entries,
+    # and the first model's are kept
+    six = truncated(6)
+    for _ in range(2):
+        for st in (six, sets):
+            lo.solve_liftoff(st["pad"], st["free"], MASS, contact(st), F, DT, X0, workspace=ws)
+    assert calls == ["pad", "free"] * 2
     bad = lo.ModeSet(2.0 * sets["pad"].phi, sets["pad"].omega, sets["pad"].zeta,
                      sets["pad"].rigid, "pad", sets["pad"].flex)
     with pytest.raises(lo.InputError, match="mass-normalised"):
         lo.solve_liftoff(bad, sets["free"], MASS, contact(sets), F, DT, X0, workspace=ws)
+
+
+def test_a_round_from_one_start_reads_its_modal_forces_in_place():
+    """Consecutive cases that switch on one step (a one-case batch's pitch and yaw) solve
+    their free round on the set's modal forces in place, with no round copy of them (the
+    memory of a Nastran-size case); cases that switch apart get the copy. The in-place
+    rounds give bit for bit the segments of the copied ones (same forces, same switch)."""
+    sets = truncated(3)
+    f3 = np.stack([F, 1.01 * F, 0.99 * F])
+    x3 = np.stack([np.linalg.solve(stiffness(True), f[:, 0]) for f in f3])
+
+    def run(order, times):
+        ws = lo.Workspace()
+        r = lo.solve_liftoff(sets["pad"], sets["free"], MASS, None, f3[order], DT, x3[order],
+                             switch="time", switch_time=np.array(times), workspace=ws)
+        segs = {}
+        for g in r.segments:
+            segs.setdefault(g.case, []).append((g.set_name, g.start, g.stop, g.d.copy(),
+                                                g.v.copy(), g.a.copy()))
+        return segs, [k for k in ws._arrays if k[0] == "round" and k[2] == 0]
+
+    apart, copied = run([0, 2, 1], [0.25, 0.4, 0.25])
+    assert copied  # the free round of starts 250, 400, 250 copies its forces
+    together, copied = run([0, 1], [0.25, 0.25])
+    assert copied == []
+    alone, copied = run([1], [0.25])
+    assert copied == []
+    for mine, ref in ((together[0], apart[0]), (together[1], apart[2]), (alone[0], apart[2])):
+        assert [g[:3] for g in mine] == [g[:3] for g in ref]
+        assert [g[0] for g in mine] == ["pad", "free"]
+        for g, h in zip(mine, ref):
+            for x, y in zip(g[3:], h[3:]):
+                np.testing.assert_array_equal(x, y)
