@@ -54,16 +54,12 @@ agreement of the two routes), ``ratios`` (speedup vs the >= 2 target, worker pea
     python benchmarks/bench_nastran_scale.py --dir /tmp/nv --reuse   # keep / reuse the vehicle
     python benchmarks/bench_nastran_scale.py --quick         # small vehicle, plumbing only
 
-Last result (2026-12-25, 2-core VM, load ~1, 3 min 44 s in all): 162.7 MB of files, 500th
-mode 74.8-77.1 Hz; CLI steady 9.7 s per case, worker peak RSS 4.67 GB (2.16 GB at the start
-of the cases: the context; target < 2 GB missed), client 4.69 GB; in process 9.0 s per case
-against 21.4 s for the pyyeti route: 2.37x (target >= 2 met; 2.20x against the CLI's steady
-time). Where the worker's memory goes: the context's ModalModels keep dense (n_items, n_dof)
-``ltm_d``, cached ``ltm_f`` and ``ltm_a`` (12 x ~105 MB = 1.27 GB, unused per case; the
-recovery matrices are 0.06 GB), and ``liftoff.Workspace`` holds 2.24 GB after one case
-(modal forces of both sets over the record, and 2 rounds x 4 row buffers of
-(cases x 500, 20,000) each; the pad round uses ~1,000 of its 20,000 columns, yet is
-resident: numpy's huge pages).
+Last result (2026-12-25 05:25, 2-core VM, load 0.6-1.0, reused vehicle): 162.7 MB of
+files, 500th mode 74.8-77.1 Hz; CLI steady 7.9 s per case, worker peak RSS 1.87 GB (0.61 GB
+at the start of the cases: the context; target < 2 GB met), client 3.17 GB; in process
+8.0 s per case against 21.0 s for the pyyeti route: 2.62x (target >= 2 met; 2.65x against
+the CLI's steady time). benchmarks/README.md has the history (4.67 GB at first) and where
+the worker's memory goes.
 """
 
 from __future__ import annotations
