@@ -283,17 +283,93 @@ class Segment(NamedTuple):
     """Modal response of one case on one mode set over steps ``start:stop`` (stop exclusive).
 
     ``d``, ``v``, ``a`` have shape (n_modes of that set, stop - start) [modal units].
-    ``case`` is the flat (C-order) index into the batch shape.
+    ``case`` is the flat (C-order) index into the batch shape. A *streamed* segment
+    (:func:`solve_liftoff` ``stream_above``) has ``d = v = a = None`` and computes its
+    columns on demand (``stream``, a :class:`SegmentStream`); :meth:`columns` serves both.
     """
 
     case: int
     set_name: str
     start: int
     stop: int
-    d: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
+    d: np.ndarray | None
+    v: np.ndarray | None
+    a: np.ndarray | None
     offset: float = 0.0  # contact gap offset of the segment [length] (see Event.gap_offset)
+    stream: "SegmentStream | None" = None
+
+    def columns(self, k0: int, k1: int) -> tuple:
+        """``(d, v, a)`` of the segment's columns ``k0:k1`` (views; a streamed segment's
+        are valid until its next call, which must start at or before ``k1``, not before
+        ``k0``, or restart at 0)."""
+        if self.stream is not None:
+            return self.stream.columns(k0, k1)
+        return self.d[:, k0:k1], self.v[:, k0:k1], self.a[:, k0:k1]
+
+    def response(self, which: str) -> np.ndarray:
+        """``d``, ``v`` or ``a`` over the whole segment (computed whole if streamed)."""
+        if self.stream is None:
+            return getattr(self, which)
+        return self.stream.whole()["dva".index(which)]
+
+
+class SegmentStream:
+    """A segment's modal response computed on demand in windows of ``WINDOW`` columns: the
+    recurrence continued exactly from the last state held (overlap one column), so every
+    column has the bits of one solve over the whole segment.
+
+    Reads go forward: a call starts inside or at the end of the columns the previous one
+    held, or restarts at column 0 (the solve is then run again). The modal forces ``p`` (n_modes, n) are read
+    in place.
+    """
+
+    WINDOW = 4096
+
+    def __init__(self, coef, n_modes: int, q0: np.ndarray, qd0: np.ndarray, p: np.ndarray):
+        self.coef, self.n_modes, self.p = coef, n_modes, p
+        self.q0, self.qd0 = q0, qd0
+        self.n_steps = p.shape[1]
+        self._buf = None
+        self._lo = self._hi = 0  # columns held: [lo, hi)
+
+    def columns(self, k0: int, k1: int) -> tuple:
+        if not 0 <= k0 < k1 <= self.n_steps:
+            raise ValueError(f"columns {k0}:{k1} of a {self.n_steps}-step segment")
+        if not (self._lo <= k0 and k1 <= self._hi):
+            if k0 == 0:
+                self._run(0, k1)
+            elif self._hi and self._lo <= k0 <= self._hi:  # from the state held at k0 (or hi - 1)
+                self._run(min(k0, self._hi - 1), k1)
+            else:
+                raise ValueError(f"streamed segment: columns {k0}:{k1} after "
+                                 f"{self._lo}:{self._hi} (read forward, or from 0)")
+        o = k0 - self._lo
+        return tuple(b[:, o:o + k1 - k0] for b in self._buf)
+
+    def _run(self, c0: int, k1: int) -> None:
+        """Solve columns ``c0:`` (at least to ``k1``) into the window; the state at ``c0``
+        is the initial one (c0 = 0) or the window's last column (c0 = hi - 1)."""
+        width = min(self.n_steps - c0, max(self.WINDOW, k1 - c0))
+        if c0 == 0:
+            q, qd = self.q0, self.qd0
+        else:  # copied: a wider window is new memory
+            j = c0 - self._lo
+            q, qd = self._buf[0][:, j].copy(), self._buf[1][:, j].copy()
+        if self._buf is None or self._buf[0].shape[1] < width:
+            self._buf = tuple(np.empty((self.n_modes, max(width, self.WINDOW)))
+                              for _ in range(3))
+        d, v, a = self._buf
+        d[:, 0], v[:, 0] = q, qd
+        run_recurrence(self.coef, self.p[:, c0:c0 + width], d[:, :width], v[:, :width],
+                       a[:, :width], self.n_modes)
+        self._lo, self._hi = c0, c0 + width
+
+    def whole(self) -> tuple:
+        """``(d, v, a)`` over the whole segment, new arrays."""
+        d, v, a = (np.empty((self.n_modes, self.n_steps)) for _ in range(3))
+        d[:, 0], v[:, 0] = self.q0, self.qd0
+        run_recurrence(self.coef, self.p, d, v, a, self.n_modes)
+        return d, v, a
 
 
 class Event(NamedTuple):
@@ -438,7 +514,7 @@ def physical(result: LiftoffResult, which: str = "d") -> np.ndarray:
     n_dof = result.sets["pad"].phi.shape[0]
     out = np.empty((int(np.prod(result.batch_shape, dtype=int)), n_dof, result.n_steps))
     for seg in result.segments:
-        out[seg.case, :, seg.start:seg.stop] = result.sets[seg.set_name].phi @ getattr(seg, which)
+        out[seg.case, :, seg.start:seg.stop] = result.sets[seg.set_name].phi @ seg.response(which)
     return out.reshape(result.batch_shape + (n_dof, result.n_steps))
 
 
@@ -457,7 +533,7 @@ def modal(result: LiftoffResult, set_name: str, which: str = "d", fill=np.nan) -
     out = np.full((int(np.prod(result.batch_shape, dtype=int)), n_m, result.n_steps), fill, float)
     for seg in result.segments:
         if seg.set_name == set_name:
-            out[seg.case, :, seg.start:seg.stop] = getattr(seg, which)
+            out[seg.case, :, seg.start:seg.stop] = seg.response(which)
     return out.reshape(result.batch_shape + (n_m, result.n_steps))
 
 
@@ -680,7 +756,8 @@ class _Case:
 
 def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, switch="contact",
                   switch_time=None, recontact=True, min_dwell=None,
-                  hold_until=None, hold_release=None, workspace=None) -> LiftoffResult:
+                  hold_until=None, hold_release=None, workspace=None,
+                  stream_above=None) -> LiftoffResult:
     """Liftoff transient switching between pad and free-free mode sets (S66 4.3.2, M14).
 
     Parameters
@@ -733,6 +810,11 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
         Scratch arrays reused from call to call (a campaign's batches): the modal forces and
         every round's arrays come from it instead of fresh memory. The result's segment
         arrays are then views of the workspace, valid until its next use.
+    stream_above : int, optional
+        Bytes: a free-set round of ``switch="time"`` (no switch can follow it) whose
+        ``d``, ``v``, ``a`` would take more than this is not solved here; its segments are
+        streamed (:class:`SegmentStream`: columns on demand, read in windows, the same
+        bits), so a large model's free-set histories are never held whole. Default: none.
 
     Returns
     -------
@@ -778,7 +860,8 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
     resid = [ws.memo(("resid", k), (st,), st.residual_flexibility) for k, st in enumerate(sets)]
     ctx = _Context(sets, p, rows, mass, dt, n_steps, switch, t_rel, recontact, min_dwell, xres,
                    None if contact is None else float(contact.k), shape, rdof, resid,
-                   f if sparse else None, fv, contact, workspace=ws)
+                   f if sparse else None, fv, contact, workspace=ws,
+                   stream_above=_check_stream_above(stream_above))
     segments, events = [], []
     while not all(c.done for c in cases):
         for s in (0, 1):
@@ -914,6 +997,7 @@ class _Context:
     held: dict = field(default_factory=dict)  # case -> kept holddown force (n_steps,) [force]
     workspace: "Workspace | None" = None
     rounds: list = field(default_factory=lambda: [0])  # rounds solved so far
+    stream_above: float | None = None  # bytes of d, v, a above which a last round streams
 
 
 def _contact_residuals(contact, f, fv, n_cases, n_steps):
@@ -935,6 +1019,36 @@ def _contact_residuals(contact, f, fv, n_cases, n_steps):
     return out
 
 
+def _check_stream_above(value):
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+        raise InputError("stream_above", "a number of bytes >= 0, or None", value)
+    return float(value)
+
+
+def _streamed(ctx, s, idx, cases) -> bool:
+    """Whether the round is a free-set round of an imposed switch time (nothing switches
+    after it: every case runs to the end of the record) too large to hold whole."""
+    if ctx.stream_above is None or ctx.switch != "time" or s != 1:
+        return False
+    steps = sum(ctx.n_steps - cases[i].start for i in idx)
+    return 3 * 8 * ctx.sets[s].omega_solve.size * steps > ctx.stream_above
+
+
+def _stream_round(ctx, s, idx, cases, segments) -> None:
+    """One streamed segment per case, to the end of the record (:class:`SegmentStream`)."""
+    mset = ctx.sets[s]
+    coef = recurrence_coefficients(mset.omega_solve, mset.zeta, ctx.dt)
+    for i in idx:
+        c = cases[i]
+        stream = SegmentStream(coef, mset.omega_solve.size, np.array(c.q, float),
+                               np.array(c.qd, float), ctx.p[s][i, :, c.start:])
+        segments.append(Segment(int(i), SET_NAMES[s], c.start, ctx.n_steps, None, None,
+                                None, c.offset, stream))
+        c.done = True
+
+
 def _advance_round(ctx, s, idx, cases, segments, events):
     """Solve set ``s`` for cases ``idx`` from their start steps; cut at the first switch.
 
@@ -944,6 +1058,8 @@ def _advance_round(ctx, s, idx, cases, segments, events):
     not computed. Every quantity below at step j depends only on steps <= j, so the cut is
     the one a solve over the whole record finds.
     """
+    if _streamed(ctx, s, idx, cases):
+        return _stream_round(ctx, s, idx, cases, segments)
     idx = np.asarray(idx)
     start = np.array([cases[i].start for i in idx])
     n_valid = ctx.n_steps - start

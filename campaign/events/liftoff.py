@@ -77,6 +77,13 @@ LATERAL_DOF_MAP = {
 }
 
 
+STREAM_ABOVE = 256 * 2 ** 20
+"""Bytes: a lateral free-set round whose histories (d, v, a) would take more is streamed
+into the recovery (:func:`mcloads.models.liftoff.solve_liftoff` ``stream_above``): a
+Nastran-size case then never holds them whole. Smaller rounds are solved whole, which
+is faster (one kernel call for the batch; the default campaign's round is ~0.1 GB)."""
+
+
 @dataclass
 class AxisRecovery:
     """Recovery matrices of one axis for one mode set, on the monitored items."""
@@ -446,7 +453,7 @@ class LiftoffContext(ContextOutputs):
         res_lat = solve_liftoff(lat.sets["pad"], lat.sets["free"], lat.mass, None, f_lat,
                                 self.spec.dt, d0=d0_lat, switch="time",
                                 switch_time=np.concatenate([switch, switch]),
-                                workspace=self.workspace())
+                                workspace=self.workspace(), stream_above=STREAM_ABOVE)
         t1 = time.perf_counter()
         timings["solve"] += t1 - t2
         frames.append(self._recover(lat, res_lat, f_lat, case_ids * 2,
@@ -543,9 +550,9 @@ class LiftoffContext(ContextOutputs):
                     rec.segment(r.loads, t[sl], _acceleration_fill(force.values[c], seg, r),
                                 parts=None if prt is None else (r.parts, prt))
                 else:
-                    rec.segment(r.loads, t[sl], _rows_fill(seg.d))
+                    rec.segment(r.loads, t[sl], _rows_fill(seg, 0))
                 if acc is not None:
-                    acc.segment(r.accel, t[sl], _rows_fill(seg.a))
+                    acc.segment(r.accel, t[sl], _rows_fill(seg, 2))
             suffix = suffixes[c] if suffixes else ""
             rows.add(case_ids[c], names(axm.load_items, suffix), _expand(rec.result(), index))
             if keep:
@@ -660,25 +667,27 @@ def _expand(ext, index):
                      ext.t_min[:, index])
 
 
-def _rows_fill(x):
-    """Block filler of :class:`CaseExtrema`: columns ``k0:k1`` of a segment array."""
+def _rows_fill(seg, which: int):
+    """Block filler of :class:`CaseExtrema`: columns ``k0:k1`` of a segment's ``d`` (0) or
+    ``a`` (2) (:meth:`Segment.columns`: views, or a streamed segment's window)."""
     def fill(dst, k0, k1):
-        dst[...] = x[:, k0:k1]
+        dst[...] = seg.columns(k0, k1)[which]
     return fill
 
 
 def _acceleration_fill(values, seg, r: AxisRecovery):
     """Block filler of the one-product mode acceleration ``[f ; q'' + 2 zeta omega q' ;
     q_rigid]`` of segment ``seg`` (the same element operations as forming it whole)."""
-    n_f, n_m = values.shape[0], seg.a.shape[0]
+    n_f, n_m = values.shape[0], r.two_zeta_omega.shape[0]
 
     def fill(dst, k0, k1):
+        d, v, a = seg.columns(k0, k1)
         dst[:n_f] = values[:, seg.start + k0:seg.start + k1]
         dyn = dst[n_f:n_f + n_m]
-        np.multiply(r.two_zeta_omega, seg.v[:, k0:k1], out=dyn)
-        dyn += seg.a[:, k0:k1]
+        np.multiply(r.two_zeta_omega, v, out=dyn)
+        dyn += a
         if r.rigid_cols is not None:  # rigid part of the relative displacements
-            dst[n_f + n_m:] = seg.d[r.rigid_cols, k0:k1]
+            dst[n_f + n_m:] = d[r.rigid_cols]
     return fill
 
 

@@ -330,3 +330,34 @@ def test_shipped_context_leaves_the_physical_models_and_gives_the_same_bits():
         b = build_context(cfg).run_batch(ids)
         for kind in ("extrema", "events"):
             pd.testing.assert_frame_equal(a._frame(kind), b._frame(kind))
+
+
+def test_streamed_lateral_free_round_gives_the_same_extrema(monkeypatch):
+    """A lateral free-set round above ``STREAM_ABOVE`` bytes is streamed into the recovery
+    (a Nastran-size case never holds its histories whole): made to stream on the default
+    campaign, a batch's extrema, events and kept interface histories are the same bits."""
+    import pandas as pd
+
+    from mcloads.campaign.events import liftoff as pipeline
+    from mcloads.models import liftoff as lo
+
+    cfg, _ = context()
+    ids = [0, 3, 4]
+    whole = build_context(cfg).run_batch(ids)
+    streamed_segments = []
+    real = lo._stream_round
+
+    def spy(ctx, s, idx, cases, segments):
+        real(ctx, s, idx, cases, segments)
+        streamed_segments.extend(g for g in segments if g.stream is not None)
+    monkeypatch.setattr(lo, "_stream_round", spy)
+    monkeypatch.setattr(pipeline, "STREAM_ABOVE", 0)
+    ctx = build_context(cfg)
+    streamed = ctx.run_batch(ids)
+    assert len(streamed_segments) == 2 * len(ids)  # pitch and yaw of every case
+    for kind in ("extrema", "events"):
+        pd.testing.assert_frame_equal(whole._frame(kind), streamed._frame(kind))
+    hist, ext, _ = ctx.run_case_histories(3)  # every item's history from the stream
+    ref_hist, ref_ext, _ = histories(3)
+    pd.testing.assert_frame_equal(hist, ref_hist)
+    pd.testing.assert_frame_equal(ext, ref_ext)

@@ -411,3 +411,47 @@ def test_a_round_from_one_start_reads_its_modal_forces_in_place():
         for g, h in zip(mine, ref):
             for x, y in zip(g[3:], h[3:]):
                 np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("window", [7, 4096])
+def test_streamed_free_round_has_the_bits_of_the_whole_round(monkeypatch, window):
+    """``stream_above``: a free-set round of an imposed switch time is streamed (columns on
+    demand in windows, the recurrence continued from the window's last state). Read in
+    blocks of any width, restarted from 0, or whole, every column has the bits of the round
+    solved whole; reads must go forward."""
+    monkeypatch.setattr(lo.SegmentStream, "WINDOW", window)
+    sets = truncated(3)
+    f2 = np.stack([F, 1.01 * F])
+    x2 = np.stack([np.linalg.solve(stiffness(True), f[:, 0]) for f in f2])
+
+    def run(**kw):
+        return lo.solve_liftoff(sets["pad"], sets["free"], MASS, None, f2, DT, x2,
+                                switch="time", switch_time=np.array([0.25, 0.4]), **kw)
+    whole, streamed = run(), run(stream_above=0)
+    assert run(stream_above=1e12).segments[1].stream is None  # below the size: solved whole
+    assert whole.events == streamed.events
+    for g, h in zip(whole.segments, streamed.segments):
+        assert (g.case, g.set_name, g.start, g.stop) == (h.case, h.set_name, h.start, h.stop)
+        if g.set_name == "pad":
+            assert h.stream is None
+            continue
+        assert h.stream is not None and h.d is None
+        n = g.stop - g.start
+        for width in (1, 5, 64, n):
+            for k0 in range(0, n, width):  # forward, then again from column 0
+                k1 = min(n, k0 + width)
+                for x, y in zip(g.columns(k0, k1), h.columns(k0, k1)):
+                    np.testing.assert_array_equal(x, y)
+        for x, y in zip((g.d, g.v, g.a), h.stream.whole()):
+            np.testing.assert_array_equal(x, y)
+        fresh = run(stream_above=0).segments[g.case * 2 + 1]
+        fresh.columns(0, 3)  # one window from column 0
+        if window < n:
+            with pytest.raises(ValueError, match="read forward"):
+                fresh.columns(n - 2, n)  # beyond the window: the steps between are unsolved
+    for which in "dva":
+        np.testing.assert_array_equal(lo.physical(whole, which), lo.physical(streamed, which))
+        np.testing.assert_array_equal(lo.modal(whole, "free", which),
+                                      lo.modal(streamed, "free", which))
+    with pytest.raises(lo.InputError, match="stream_above"):
+        run(stream_above=-1)
