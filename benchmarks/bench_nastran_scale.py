@@ -54,10 +54,10 @@ agreement of the two routes), ``ratios`` (speedup vs the >= 2 target, worker pea
     python benchmarks/bench_nastran_scale.py --dir /tmp/nv --reuse   # keep / reuse the vehicle
     python benchmarks/bench_nastran_scale.py --quick         # small vehicle, plumbing only
 
-Last result (2026-12-25 05:25, 2-core VM, load 0.6-1.0, reused vehicle): 162.7 MB of
-files, 500th mode 74.8-77.1 Hz; CLI steady 7.9 s per case, worker peak RSS 1.87 GB (0.61 GB
-at the start of the cases: the context; target < 2 GB met), client 3.17 GB; in process
-8.0 s per case against 21.0 s for the pyyeti route: 2.62x (target >= 2 met; 2.65x against
+Last result (2026-12-25 05:57, 2-core VM, load 0.5-1.1, reused vehicle): 162.7 MB of
+files, 500th mode 74.8-77.1 Hz; CLI steady 8.6 s per case, worker peak RSS 1.61 GB (0.60 GB
+at the start of the cases: the context; target < 2 GB met), client 3.11 GB; in process
+8.4 s per case against 21.8 s for the pyyeti route: 2.59x (target >= 2 met; 2.52x against
 the CLI's steady time). benchmarks/README.md has the history (4.67 GB at first) and where
 the worker's memory goes.
 """
