@@ -814,7 +814,9 @@ def solve_liftoff(pad, free, mass, contact, force, dt, d0=None, v0=None, *, swit
         Bytes: a free-set round of ``switch="time"`` (no switch can follow it) whose
         ``d``, ``v``, ``a`` would take more than this is not solved here; its segments are
         streamed (:class:`SegmentStream`: columns on demand, read in windows, the same
-        bits), so a large model's free-set histories are never held whole. Default: none.
+        bits), so a large model's free-set histories are never held whole. They read the
+        modal forces in place: with a ``workspace``, valid until its next use, like the
+        segment views. Default: none.
 
     Returns
     -------
