@@ -133,6 +133,7 @@ class RunSummary:
     stopped_at: int | None = None  # early stop: the campaign is the case-id prefix [0, N)
     stop_line: str = ""
     superseded: Path | None = None  # --force: where the previous campaign was moved
+    memory_line: str = ""  # batches made smaller than [run] batch_size to fit the memory
 
     def lines(self) -> list[str]:
         rate = (self.done / self.seconds) if self.seconds > 0 else 0.0
@@ -141,6 +142,8 @@ class RunSummary:
                f"{self.failed} failed ({rate:.1f} cases/s)"]
         if self.stop_line:
             out.append(self.stop_line)
+        if self.memory_line:
+            out.append(self.memory_line)
         if self.superseded is not None:
             out.append(f"mcloads: --force: the previous campaign of this directory was moved "
                        f"to {self.superseded}")
@@ -161,6 +164,52 @@ class RunSummary:
                 out.append(f"mcloads:   ... and {len(self.failures) - MAX_FAILURE_LINES} more")
         out.append(f"mcloads: results in {self.out_dir}")
         return out
+
+
+MEMORY_SHARE = 0.5
+"""Share of the memory available at the start (``MemAvailable``) that the batches in
+flight may take together, one per local worker process (the rest: the contexts the
+workers hold, the client, the system)."""
+
+
+def available_memory() -> int | None:
+    """``MemAvailable`` of this machine [bytes] (Linux ``/proc/meminfo``), else None."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def memory_batch_size(context, batch_size: int, dispatcher, available=None) -> tuple[int, str]:
+    """``(batch size, line)``: ``[run] batch_size``, or the largest smaller one whose batch
+    fits, with the line that says so. A batch's memory is the context's estimate
+    (``context.batch_bytes(n)``, when it has one); the budget is :data:`MEMORY_SHARE` of the
+    memory available on this machine, shared by its local worker processes (one in
+    process). Results do not depend on the batch size. With an external scheduler the
+    workers' memory is not known here: ``[run] batch_size`` as given."""
+    estimate = getattr(context, "batch_bytes", None)
+    if estimate is None or dispatcher.scheduler is not None:
+        return batch_size, ""
+    available = available_memory() if available is None else available
+    if not available:
+        return batch_size, ""
+    procs = max(1, dispatcher.workers)
+    budget = MEMORY_SHARE * available / procs
+    n = batch_size
+    while n > 1 and estimate(n) > budget:
+        n = max(1, min(n - 1, int(n * budget / estimate(n))))
+    if n == batch_size:
+        return batch_size, ""
+    gb = 2.0 ** 30
+    return n, (f"mcloads: batches of {n} case{'s' if n > 1 else ''}, not [run] batch_size = "
+               f"{batch_size}: a batch of {batch_size} needs about {estimate(batch_size) / gb:.1f} GB "
+               f"(this campaign's estimate), {available / gb:.1f} GB is available for "
+               f"{procs} process{'es' if procs > 1 else ''} (results do not depend on the "
+               "batch size)")
 
 
 def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: int = 2,
@@ -267,7 +316,8 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
                 stopped_at, stop_line = stop.n, stop.line()
     remaining = [c for c in range(cfg.cases) if c not in done_cases
                  and (stopped_at is None or c < stopped_at)]
-    todo = batch_cases(remaining, cfg.run.batch_size, first=first_part)
+    batch_size, memory_line = memory_batch_size(context, cfg.run.batch_size, dispatcher)
+    todo = batch_cases(remaining, batch_size, first=first_part)
     progress = Progress(cfg.cases, done=len(done_cases), stream=progress_stream,
                         reporter=reporter)
 
@@ -318,7 +368,7 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
     done = sum(1 for c in with_results if c < n_cases)
     failures = failures[failures["case_id"] < n_cases] if len(failures) else failures
     return RunSummary(out_dir=out_dir, cases=n_cases, done=done, failed=len(failures),
-                      stopped_at=stopped_at, stop_line=stop_line,
+                      stopped_at=stopped_at, stop_line=stop_line, memory_line=memory_line,
                       skipped_batches=complete_batches, seconds=time.monotonic() - t0,
                       superseded=superseded,
                       smoke=smoke, timings=timings, resumed_cases=len(done_cases),

@@ -55,10 +55,11 @@ import pandas as pd
 from mcloads.inputs.forcing import engine_axial_force, engine_thrust, make_batch, parse_liftoff_spec
 from mcloads.models.errors import InputError
 from mcloads.models.library import load_vehicle, vehicle_info
-from mcloads.models.liftoff import (Contact, ModeSet, SparseForce, Workspace,
+from mcloads.models.liftoff import (Contact, ModeSet, SegmentStream, SparseForce, Workspace,
                                     residual_flexibility_row, solve_liftoff)
 from mcloads.models.modal_model import ModalModel, spd_solve
-from mcloads.models.recovery import AccelerationLTM, CaseExtrema, DisplacementLTM
+from mcloads.models.recovery import (BLOCK_STEPS, AccelerationLTM, CaseExtrema,
+                                     DisplacementLTM)
 
 from ..batch import ExtremaRows, run_batch
 from ..contexts import ContextOutputs
@@ -363,6 +364,30 @@ class LiftoffContext(ContextOutputs):
         if self._workspace is None:
             self._workspace = Workspace()
         return self._workspace
+
+    def batch_bytes(self, n_cases: int) -> int:
+        """Estimated working memory of one batch of ``n_cases`` beyond the context [bytes]:
+        the liftoff workspace (shared by the axes: the larger axis's modal forces of both
+        sets over the record and its round buffers), a streamed lateral round's windows
+        instead of its buffers, and the recovery's block buffers. Measured at Nastran size
+        (500 modes, 20,000 steps): 0.74 GB for the first one-case batch, this estimate
+        0.71 GB; on the default campaign a 4-case batch's workspace holds 78 MB, the
+        estimate 85 MB."""
+        n, steps, word = int(n_cases), int(self.cfg.time.n_steps), 8
+        axes = []
+        for axm, planes in ((self.axial, 1), (self.lateral, len(PLANES))):
+            modes = max(st.omega_solve.size for st in axm.sets.values())
+            rows = n * planes * modes
+            forces = 2 * rows * steps * word  # both sets over the record
+            # the free round's p, d, v, a over the record; a pad round's d, v, a over
+            # twice its prefix (prefixes double from 256 steps: about 1,000 to liftoff)
+            rounds = rows * (4 * steps + 3 * min(steps, 2048)) * word
+            if axm is self.lateral and 3 * rows * steps * word > STREAM_ABOVE:
+                rounds = rows * 3 * min(steps, SegmentStream.WINDOW) * word
+            blocks = sum(r.loads.n_out + (0 if r.accel is None else r.accel.n_out)
+                         for r in axm.recovery.values()) * BLOCK_STEPS * word
+            axes.append((forces, rounds, blocks))
+        return int(sum(max(a[k] for a in axes) for k in range(3)))
 
     # ---- metadata --------------------------------------------------------------
     def model_tables(self) -> dict:
