@@ -100,7 +100,7 @@ class Event:
         uses (liftoff: the physical models' LTMs), and must keep ``run_batch`` and
         ``run_case_histories``. Optional ``batch_bytes(n)``: its estimate of a batch's
         memory [bytes], which caps the batch size on a local machine
-        (:func:`mcloads.campaign.runner.memory_batch_size`).
+        (:func:`mcloads.campaign.memory.memory_batch_size`).
     check_vehicle : callable, optional
         ``(vehicle, source) -> list of InputError``: what else it needs of a vehicle
         (liftoff: a launcher role with a contact stiffness).

@@ -49,6 +49,7 @@ from . import __version__
 from .config import CampaignConfig, results_hash_input, vehicle_digest
 from .dispatch import BatchOutput, Dispatcher, Progress, batch_cases, blas_threads
 from .events import get_event
+from .memory import memory_batch_size
 from .store import FILES, CampaignStore, StoreError, read_campaign_record
 from .tomlwrite import dumps
 
@@ -166,52 +167,6 @@ class RunSummary:
         return out
 
 
-MEMORY_SHARE = 0.5
-"""Share of the memory available at the start (``MemAvailable``) that the batches in
-flight may take together, one per local worker process (the rest: the contexts the
-workers hold, the client, the system)."""
-
-
-def available_memory() -> int | None:
-    """``MemAvailable`` of this machine [bytes] (Linux ``/proc/meminfo``), else None."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        return None
-    return None
-
-
-def memory_batch_size(context, batch_size: int, dispatcher, available=None) -> tuple[int, str]:
-    """``(batch size, line)``: ``[run] batch_size``, or the largest smaller one whose batch
-    fits, with the line that says so. A batch's memory is the context's estimate
-    (``context.batch_bytes(n)``, when it has one); the budget is :data:`MEMORY_SHARE` of the
-    memory available on this machine, shared by its local worker processes (one in
-    process). Results do not depend on the batch size. With an external scheduler the
-    workers' memory is not known here: ``[run] batch_size`` as given."""
-    estimate = getattr(context, "batch_bytes", None)
-    if estimate is None or dispatcher.scheduler is not None:
-        return batch_size, ""
-    available = available_memory() if available is None else available
-    if not available:
-        return batch_size, ""
-    procs = max(1, dispatcher.workers)
-    budget = MEMORY_SHARE * available / procs
-    n = batch_size
-    while n > 1 and estimate(n) > budget:
-        n = max(1, min(n - 1, int(n * budget / estimate(n))))
-    if n == batch_size:
-        return batch_size, ""
-    gb = 2.0 ** 30
-    return n, (f"mcloads: batches of {n} case{'s' if n > 1 else ''}, not [run] batch_size = "
-               f"{batch_size}: a batch of {batch_size} needs about {estimate(batch_size) / gb:.1f} GB "
-               f"(this campaign's estimate), {available / gb:.1f} GB is available for "
-               f"{procs} process{'es' if procs > 1 else ''} (results do not depend on the "
-               "batch size)")
-
-
 def run_campaign(cfg: CampaignConfig, out_dir: Path | None = None, *, workers: int = 2,
                  scheduler: str | None = None, resume: bool = True, force: bool = False,
                  smoke: bool = False, build_context=None, progress_stream=None,
@@ -316,7 +271,9 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
                 stopped_at, stop_line = stop.n, stop.line()
     remaining = [c for c in range(cfg.cases) if c not in done_cases
                  and (stopped_at is None or c < stopped_at)]
-    batch_size, memory_line = memory_batch_size(context, cfg.run.batch_size, dispatcher)
+    batch_size, memory_line = memory_batch_size(
+        context, cfg.run.batch_size,
+        None if dispatcher.scheduler is not None else max(1, dispatcher.workers))
     todo = batch_cases(remaining, batch_size, first=first_part)
     progress = Progress(cfg.cases, done=len(done_cases), stream=progress_stream,
                         reporter=reporter)

@@ -48,6 +48,7 @@ import pandas as pd
 from mcloads.inputs.distributions import Choice, Constant, Uniform
 from mcloads.inputs.sampling import fixed_plan
 
+from .memory import memory_batch_size
 from .rerun import distinct_totals, interface_sides
 
 DIRECTIONS = 16
@@ -57,7 +58,7 @@ MAX_CHOICES = 64
 MAX_JOINT = 64
 """Choice parameters are combined jointly when their product of choices is at most this."""
 CHUNK = 16
-"""Cases per run_batch call."""
+"""Cases per run_batch call (fewer where a batch would not fit: :func:`memory_batch_size`)."""
 COLUMNS = (("item", object), ("label", object), ("unit", object), ("side", object),
            ("nominal", float), ("oat_worst", float), ("combined", float),
            ("combined_case", "int64"), ("worst", float), ("worst_case", "int64"),
@@ -164,7 +165,8 @@ def _run(context, uniforms: np.ndarray) -> pd.DataFrame:
     """Extrema of the cases given by rows of ``uniforms`` (case id = row)."""
     ctx = replace(context, spec=replace(context.spec, plan=fixed_plan(uniforms)))
     n = uniforms.shape[0]
-    parts = [ctx.run_batch(list(range(i, min(i + CHUNK, n)))).extrema for i in range(0, n, CHUNK)]
+    chunk = memory_batch_size(context, CHUNK, 1)[0]  # a Nastran-size case: ~0.7 GB
+    parts = [ctx.run_batch(list(range(i, min(i + chunk, n)))).extrema for i in range(0, n, chunk)]
     return pd.concat(parts, ignore_index=True)  # a failed case has no rows: NaN below
 
 

@@ -109,45 +109,46 @@ def test_extension_keeps_the_first_cases(small_cfg, reference_dir, tmp_path, sam
     assert re.search(r"^cases = 24$", record, flags=re.M)
 
 
-def test_memory_batch_size_rule():
-    """The largest batch not above [run] batch_size whose estimate fits MEMORY_SHARE of the
-    available memory per local process; no estimate, or an external scheduler: as given."""
+def test_memory_batch_size_rule(monkeypatch):
+    """The largest batch not above the given size whose estimate fits MEMORY_SHARE of the
+    available memory per local process and BATCH_BYTES_MAX; an external scheduler
+    (processes None): BATCH_BYTES_MAX only; no estimate: as given."""
     from types import SimpleNamespace
 
-    from mcloads.campaign import runner
+    from mcloads.campaign import memory
 
     gb = 2 ** 30
+    monkeypatch.setattr(memory, "BATCH_BYTES_MAX", 8 * gb)
     ctx = SimpleNamespace(batch_bytes=lambda n: n * gb + gb // 2)  # 1 GB a case + 0.5
-
-    def local(workers):
-        return SimpleNamespace(workers=workers, scheduler=None)
-    n, line = runner.memory_batch_size(ctx, 16, local(2), available=10 * gb)
-    assert n == 2 and runner.MEMORY_SHARE == 0.5  # 2.5 GB a worker: 2 cases (2.5 GB)
-    assert "batches of 2 cases, not [run] batch_size = 16" in line and "16.5 GB" in line
-    assert runner.memory_batch_size(ctx, 16, local(0), available=10 * gb)[0] == 4
-    assert runner.memory_batch_size(ctx, 16, local(2), available=100 * gb) == (16, "")
-    assert runner.memory_batch_size(ctx, 16, local(8), available=gb)[0] == 1  # at least 1
-    remote = SimpleNamespace(workers=2, scheduler="tcp://host:8786")
-    assert runner.memory_batch_size(ctx, 16, remote, available=gb) == (16, "")
-    assert runner.memory_batch_size(SimpleNamespace(), 16, local(2), available=gb) == (16, "")
+    n, line = memory.memory_batch_size(ctx, 16, 2, available=10 * gb)
+    assert n == 2 and memory.MEMORY_SHARE == 0.5  # 2.5 GB a process: 2 cases (2.5 GB)
+    assert "batches of 2 cases, not 16" in line and "16.5 GB" in line
+    assert "50% of the 10.0 GB available, for 2 processes" in line
+    assert memory.memory_batch_size(ctx, 16, 1, available=10 * gb)[0] == 4
+    assert memory.memory_batch_size(ctx, 16, 2, available=100 * gb)[0] == 7  # 8 GB a batch
+    assert memory.memory_batch_size(ctx, 4, 2, available=100 * gb) == (4, "")
+    assert memory.memory_batch_size(ctx, 16, 8, available=gb)[0] == 1  # at least 1
+    n, line = memory.memory_batch_size(ctx, 16, None, available=gb)  # a scheduler's workers
+    assert n == 7 and "at most 8.0 GB a batch" in line
+    assert memory.memory_batch_size(SimpleNamespace(), 16, 2, available=gb) == (16, "")
 
 
 def test_batches_made_smaller_to_fit_memory_give_the_same_results(
         small_cfg, reference_dir, tmp_path, same_results, null_stream, monkeypatch):
     """A machine with little memory runs the batches the campaign's estimate allows: the
     same results as [run] batch_size, more parts, and the summary says why."""
-    from mcloads.campaign import runner
+    from mcloads.campaign import memory
     from mcloads.campaign.events import build_context
 
     cfg = small_cfg()
     per_three = build_context(cfg).batch_bytes(3)
-    monkeypatch.setattr(runner, "available_memory", lambda: int(per_three / runner.MEMORY_SHARE))
+    monkeypatch.setattr(memory, "available_memory", lambda: int(per_three / memory.MEMORY_SHARE))
     out = tmp_path / "run"
     summary = run_campaign(cfg, out, workers=0, progress_stream=null_stream)
     assert summary.done == SMALL_CASES and summary.failed == 0
     assert len(_parts(out)) == -(-SMALL_CASES // 3)  # batches of 3, not 8
-    assert any(line.startswith(f"mcloads: batches of 3 cases, not [run] batch_size = "
-                               f"{cfg.run.batch_size}") for line in summary.lines())
+    assert any(line.startswith(f"mcloads: batches of 3 cases, not {cfg.run.batch_size}:")
+               for line in summary.lines())
     same_results(out, reference_dir)
 
 
