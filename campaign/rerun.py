@@ -19,6 +19,7 @@ not run yet) is rebuilt and exits 0.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -99,12 +100,16 @@ def rerun_case(out_dir: Path, case_id: int, context=None, items=None) -> RerunRe
         from .runner import build_campaign_context
 
         context = build_campaign_context(cfg)
-    with blas_threads(1):  # as the campaign's workers ran
-        hist, ext, events = context.run_case_histories(int(case_id))
-    item_units = context.extrema_units()
     histories = tuple(cfg.outputs.histories)
     if items is not None:
         histories = tuple(dict.fromkeys((*histories, *items))) if histories else tuple(items)
+    run = context.run_case_histories
+    kw = {}
+    if histories and "keep" in inspect.signature(run).parameters:
+        kw["keep"] = history_filter(histories)  # the others' histories are never formed
+    with blas_threads(1):  # as the campaign's workers ran
+        hist, ext, events = run(int(case_id), **kw)
+    item_units = context.extrema_units()
     hist, no_history = select_histories(hist, item_units, histories)
     if items is not None:  # only the user's listed items are worth a note
         no_history = tuple(h for h in no_history if h in cfg.outputs.histories)
@@ -164,6 +169,13 @@ def _prefixes(col: str):
     return (":".join(parts[:k]) for k in range(1, len(parts)))
 
 
+def history_filter(histories):
+    """``keep(name)``: whether item ``name``'s history is one :func:`select_histories`
+    keeps for the listed ``histories`` (the item itself or one of its parts)."""
+    listed = set(histories)
+    return lambda name: name in listed or any(p in listed for p in _prefixes(name))
+
+
 def select_histories(hist: pd.DataFrame, item_units, histories) -> tuple:
     """The columns of a case's histories that ``[outputs] histories`` keeps.
 
@@ -174,12 +186,10 @@ def select_histories(hist: pd.DataFrame, item_units, histories) -> tuple:
     """
     if not histories:
         return hist, ()
-    listed = set(histories)
+    wanted = history_filter(histories)
 
     def keep(col):
-        if not _is_item_column(col, item_units):
-            return True
-        return col in listed or any(p in listed for p in _prefixes(col))
+        return not _is_item_column(col, item_units) or wanted(col)
 
     cols = [c for c in hist.columns if keep(c)]
     missing = tuple(h for h in histories

@@ -407,18 +407,20 @@ class LiftoffContext(ContextOutputs):
 
         return run_batch(case_ids, solve, fail_cases=self.fail_cases, timings=timings)
 
-    def run_case_histories(self, case_id: int):
+    def run_case_histories(self, case_id: int, keep=None):
         """Rebuild one case from (seed, case id) with full histories.
 
         Returns ``(histories, extrema, events)``: a DataFrame with ``t`` [s], one
         ``thrust:<engine>`` column per engine, ``launcher_force`` (launcher spring plus
-        mechanism force on the vehicle, +x up) and every recovered item; the case's long
-        extrema rows, computed exactly as in the campaign; and its event rows.
+        mechanism force on the vehicle, +x up) and every recovered item (or those whose
+        name ``keep(name)`` accepts: the others' histories are never formed, which at
+        Nastran size is 3 GB a case); the case's long extrema rows, computed exactly as in
+        the campaign; and its event rows.
         """
         forcing = make_batch(self.spec, [int(case_id)])
         hist: dict = {}
         frames, events = self._solve_and_recover([int(case_id)], forcing,
-                                                 {"solve": 0.0, "recovery": 0.0}, hist)
+                                                 {"solve": 0.0, "recovery": 0.0}, hist, keep)
         cols = {"t": forcing.t}  # the grid the forcing was built on
         for k, e in enumerate(self.spec.engines):
             cols[f"thrust:{e.name}"] = _engine_thrust(self.spec, forcing, e)
@@ -440,7 +442,7 @@ class LiftoffContext(ContextOutputs):
                 force = force - engine_axial_force(e, forcing.t, forcing.parameters)[0]
         return force
 
-    def _solve_and_recover(self, case_ids, forcing, timings, histories=None):
+    def _solve_and_recover(self, case_ids, forcing, timings, histories=None, wanted=None):
         # one time grid: the solver steps on the grid the forcing was sampled on (the
         # spec's, from the campaign's [time]), never on a second copy of dt
         t0 = time.perf_counter()
@@ -464,7 +466,8 @@ class LiftoffContext(ContextOutputs):
         t1 = time.perf_counter()
         timings["solve"] += t1 - t0
         # recovered before the lateral solve: its segments are views of the shared workspace
-        frames.append(self._recover(ax, res_ax, f_ax, case_ids, "", histories, kept_ax))
+        frames.append(self._recover(ax, res_ax, f_ax, case_ids, "", histories, kept_ax,
+                                    wanted))
         t2 = time.perf_counter()
         timings["recovery"] += t2 - t1
         t_lift = np.asarray(res_ax.liftoff_time, dtype=float)
@@ -482,10 +485,11 @@ class LiftoffContext(ContextOutputs):
         t1 = time.perf_counter()
         timings["solve"] += t1 - t2
         frames.append(self._recover(lat, res_lat, f_lat, case_ids * 2,
-                                    [":pitch"] * n + [":yaw"] * n, histories, kept_lat))
+                                    [":pitch"] * n + [":yaw"] * n, histories, kept_lat, wanted))
         if self.derived_items:
             t2 = time.perf_counter()
-            frames.append(self._interface_frame(case_ids, kept_ax, kept_lat, histories))
+            frames.append(self._interface_frame(case_ids, kept_ax, kept_lat, histories,
+                                                wanted))
             timings["interfaces"] = timings.get("interfaces", 0.0) + time.perf_counter() - t2
             t1 += time.perf_counter() - t2  # not counted twice in "recovery"
         if histories is not None:  # spring (clamp) + kept holddown + other mechanism forces
@@ -536,13 +540,14 @@ class LiftoffContext(ContextOutputs):
         return np.stack([flex @ f0[c] for c in range(f0.shape[0])])  # per case: batch-independent bits
 
     def _recover(self, axm: AxisModels, res, force, case_ids, suffixes, histories=None,
-                 kept=None):
+                 kept=None, wanted=None):
         """Streamed recovery of every case of ``res``; long extrema rows.
 
         ``histories``: a dict filled with ``{item name: (n_steps,) history}`` of every
-        recovered load and acceleration item (one-case reruns only). ``kept``: a dict
-        filled with ``{case index in res: {"t": times [s], base item name: history}}`` of
-        the items ``axm.kept_loads`` / ``axm.kept_accels`` (the interface outputs' inputs).
+        recovered load and acceleration item (one-case reruns only), or of those whose
+        name ``wanted(name)`` accepts. ``kept``: a dict filled with ``{case index in res:
+        {"t": times [s], base item name: history}}`` of the items ``axm.kept_loads`` /
+        ``axm.kept_accels`` (the interface outputs' inputs).
         """
         n_cases = len(case_ids)
         t = np.arange(res.n_steps) * res.dt
@@ -554,11 +559,22 @@ class LiftoffContext(ContextOutputs):
         names = _NameCache()
         parts = method == "acceleration" and bool(axm.parts_items)
         keep = histories is not None
-        # rows whose histories are kept: all of them (rerun), else the interface inputs
-        load_rows = (range(len(axm.load_items)) if keep
-                     else (axm.kept_loads if kept is not None and axm.kept_loads else None))
-        accel_rows = (range(len(axm.accel_items)) if keep
-                      else (axm.kept_accels if kept is not None and axm.kept_accels else None))
+        sfx = sorted(set(suffixes)) if suffixes else [""]
+
+        def history_rows(items, kept_rows):
+            """Items whose histories are kept (a rerun's, or those ``wanted`` accepts in
+            any plane, and the interface inputs), in order; None for none."""
+            if not keep:
+                return kept_rows if kept is not None and kept_rows else None
+            if wanted is None:
+                return range(len(items))
+            sel = set(kept_rows) if kept is not None else set()
+            sel.update(i for i, n in enumerate(items) if any(wanted(n + x) for x in sfx))
+            return sorted(sel) or None
+        load_rows = history_rows(axm.load_items, axm.kept_loads)
+        accel_rows = history_rows(axm.accel_items, axm.kept_accels)
+        load_pos = {} if load_rows is None else {i: k for k, i in enumerate(load_rows)}
+        accel_pos = {} if accel_rows is None else {i: k for k, i in enumerate(accel_rows)}
         bufs = {}  # block buffers of every case (one case at a time)
         index = axm.load_index  # item -> distinct row recovered
         n_rows = int(index.max()) + 1
@@ -580,8 +596,9 @@ class LiftoffContext(ContextOutputs):
                     acc.segment(r.accel, t[sl], _rows_fill(seg, 2))
             suffix = suffixes[c] if suffixes else ""
             rows.add(case_ids[c], names(axm.load_items, suffix), _expand(rec.result(), index))
-            if keep:
-                histories.update(zip((n + suffix for n in axm.load_items), rec.histories()))
+            if keep and load_rows is not None:
+                _add_histories(histories, axm.load_items, load_rows, suffix, rec.histories(),
+                               wanted)
             if prt is not None:
                 rows.add(case_ids[c], names(axm.parts_items, suffix + ":ps"),
                          prt.result("pseudostatic"))
@@ -589,19 +606,21 @@ class LiftoffContext(ContextOutputs):
                          prt.result("dynamic"))
             if acc is not None:
                 rows.add(case_ids[c], names(axm.accel_items, suffix), acc.result())
-                if keep:
-                    histories.update(zip((n + suffix for n in axm.accel_items),
-                                         acc.histories()))
+                if keep and accel_rows is not None:
+                    _add_histories(histories, axm.accel_items, accel_rows, suffix,
+                                   acc.histories(), wanted)
             if kept is not None:  # the same bits as the extrema above came from
                 one = kept[c] = {"t": np.concatenate([t[s.start:s.stop] for s in per_case[c]])}
-                for items, rows_kept, out in ((axm.load_items, axm.kept_loads, rec),
-                                              (axm.accel_items, axm.kept_accels, acc)):
+                for items, rows_kept, out, pos in (
+                        (axm.load_items, axm.kept_loads, rec, load_pos),
+                        (axm.accel_items, axm.kept_accels, acc, accel_pos)):
                     hist = out.histories() if rows_kept else None
-                    for k, i in enumerate(rows_kept):
-                        one[items[i]] = hist[i if keep else k]
+                    for i in rows_kept:
+                        one[items[i]] = hist[pos[i]]
         return rows.frame()
 
-    def _interface_frame(self, case_ids, kept_ax, kept_lat, histories=None) -> pd.DataFrame:
+    def _interface_frame(self, case_ids, kept_ax, kept_lat, histories=None,
+                         wanted=None) -> pd.DataFrame:
         """Extrema rows of the derived interface items of every case (``derived_items``).
 
         From the same case's kept histories at every time step: axial case ``k`` of the
@@ -665,7 +684,8 @@ class LiftoffContext(ContextOutputs):
             rows.add(cid, names, mirrored(history_extrema(x, t), src, neg))
             if histories is not None:
                 histories.update((name, -x[j] if b else x[j].copy())
-                                 for name, j, b in zip(self.derived_items, src, neg))
+                                 for name, j, b in zip(self.derived_items, src, neg)
+                                 if wanted is None or wanted(name))
         return rows.frame()
 
     def _events(self, case_ids, forcing, res_ax):
@@ -684,6 +704,15 @@ class LiftoffContext(ContextOutputs):
             rows.extend((cid, name, float(v[k])) for name, v in drivers.items() if np.isfinite(v[k]))
         return rows
 
+
+
+def _add_histories(histories, items, rows, suffix, hist, wanted) -> None:
+    """``histories[item + suffix]`` for the items ``rows`` (their order in ``hist``) that
+    ``wanted`` accepts (every one without it)."""
+    for k, i in enumerate(rows):
+        name = items[i] + suffix
+        if wanted is None or wanted(name):
+            histories[name] = hist[k]
 
 
 def _expand(ext, index):

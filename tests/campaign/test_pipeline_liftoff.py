@@ -361,3 +361,27 @@ def test_streamed_lateral_free_round_gives_the_same_extrema(monkeypatch):
     ref_hist, ref_ext, _ = histories(3)
     pd.testing.assert_frame_equal(hist, ref_hist)
     pd.testing.assert_frame_equal(ext, ref_ext)
+
+
+def test_rerun_keeps_only_the_wanted_histories_with_the_same_bits():
+    """``run_case_histories(keep=)`` (the report's governing reruns) forms only the
+    histories a rerun writes (an item and its parts, loads, accelerations, derived
+    interface items, either plane): the same columns and bits as selecting them from every
+    item's histories, and the same extrema."""
+    import pandas as pd
+
+    from mcloads.campaign.rerun import history_filter, select_histories
+
+    _, ctx = context()
+    full, ext, _ = histories(3)
+    units = ctx.extrema_units()
+    lat, ax = ctx.lateral, ctx.axial
+    listed = (lat.load_items[5] + ":yaw", lat.load_items[-1] + ":pitch",
+              ax.load_items[2], ax.accel_items[0], lat.accel_items[1] + ":yaw",
+              ctx.derived_items[1], ctx.derived_items[-1], "no_such_item")
+    lean, lean_ext, _ = ctx.run_case_histories(3, keep=history_filter(listed))
+    want, missing = select_histories(full, units, listed)
+    assert missing == ("no_such_item",)
+    assert len(lean.columns) < 0.1 * len(full.columns)
+    pd.testing.assert_frame_equal(select_histories(lean, units, listed)[0], want)
+    pd.testing.assert_frame_equal(lean_ext, ext)
