@@ -319,8 +319,8 @@ class SegmentStream:
     column has the bits of one solve over the whole segment.
 
     Reads go forward: a call starts inside or at the end of the columns the previous one
-    held, or restarts at column 0 (the solve is then run again). The modal forces ``p`` (n_modes, n) are read
-    in place.
+    held, or restarts at column 0 (the solve is then run again). The modal forces ``p``
+    (n_modes, n) are read in place.
     """
 
     WINDOW = 4096
