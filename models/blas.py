@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
+import threading
 from contextlib import contextmanager
 
 # OpenBLAS thread control without threadpoolctl (not a dependency): the set/get functions
@@ -70,22 +71,47 @@ def blas_thread_counts() -> dict[str, int]:
     return {path: int(get()) for path, _, get in _loaded_openblas()}
 
 
+_LOCK = threading.Lock()
+_ACTIVE: list = []  # (token, n) of the blocks running now, in any thread, oldest first
+_SAVED: list = []  # (set_fn, count) before the first of them
+
+
+def _set_all(n: int, libs) -> None:
+    for _, set_fn, get_fn in libs:
+        if int(get_fn()) != n:  # no call while another thread's product may be running
+            set_fn(n)
+
+
 @contextmanager
 def blas_threads(n: int = 1):
     """Run the block with ``n`` threads in every loaded OpenBLAS, then restore the counts.
 
+    The counts are per process: with blocks running in several threads at once (a Dask
+    worker with ``--nthreads 2`` runs two batches), the latest block's ``n`` holds until
+    it ends, and the counts from before the first block come back only when the last one
+    ends (one thread's end never gives another thread's products more threads).
+
     Other BLAS libraries (MKL, Accelerate) are left alone: set ``OMP_NUM_THREADS=1`` /
     ``MKL_NUM_THREADS=1`` before starting Python there.
     """
-    libs = _loaded_openblas()
-    saved = [(set_fn, int(get_fn())) for _, set_fn, get_fn in libs]
-    for set_fn, _ in saved:
-        set_fn(int(n))
+    token, n = object(), int(n)
+    with _LOCK:
+        libs = _loaded_openblas()
+        if not _ACTIVE:
+            _SAVED[:] = [(set_fn, int(get_fn())) for _, set_fn, get_fn in libs]
+        _ACTIVE.append((token, n))
+        _set_all(n, libs)
     try:
         yield len(libs)
     finally:
-        for set_fn, count in saved:
-            set_fn(count)
+        with _LOCK:
+            _ACTIVE[:] = [a for a in _ACTIVE if a[0] is not token]
+            if _ACTIVE:
+                _set_all(_ACTIVE[-1][1], _loaded_openblas())
+            else:
+                for set_fn, count in _SAVED:
+                    set_fn(count)
+                _SAVED.clear()
 
 
 __all__ = ["blas_thread_counts", "blas_threads"]

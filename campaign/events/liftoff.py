@@ -46,6 +46,7 @@ directional peaks ``M_21-22_at21:dir045`` and load factors ``N_101``, ``N_101:la
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field, replace
 
@@ -349,21 +350,26 @@ class LiftoffContext(ContextOutputs):
     derived_items: tuple = ()  # names of the derived interface items, in table order
     load_factor_nodes: tuple = ()  # (node, interface name or "") of the load factors
     accel_names: dict = field(default_factory=dict)  # node -> {axis: acceleration item}
-    # scratch arrays of the liftoff solves, reused batch after batch (never shipped)
-    _workspace: Workspace | None = field(default=None, repr=False, compare=False)
+    # scratch arrays of the liftoff solves, reused batch after batch, one per thread
+    # (never shipped)
+    _workspaces: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        state["_workspace"] = None
+        state["_workspaces"] = {}
         return state
 
     def workspace(self) -> Workspace:
-        """The solves' scratch arrays: one for both axes. Each axis is recovered before
-        the next is solved (its segments are views of these arrays), so a worker holds the
-        larger axis's arrays, not the sum of both."""
-        if self._workspace is None:
-            self._workspace = Workspace()
-        return self._workspace
+        """The calling thread's scratch arrays of the solves: one for both axes. Each axis
+        is recovered before the next is solved (its segments are views of these arrays),
+        so a batch holds the larger axis's arrays, not the sum of both. A worker with
+        several threads (``dask worker --nthreads 2``) runs batches of one context at the
+        same time: each thread has its own workspace, never another batch's arrays."""
+        key = threading.get_ident()
+        ws = self._workspaces.get(key)
+        if ws is None:
+            ws = self._workspaces[key] = Workspace()
+        return ws
 
     def batch_bytes(self, n_cases: int) -> int:
         """Estimated working memory of one batch of ``n_cases`` beyond the context [bytes]:

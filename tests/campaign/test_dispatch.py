@@ -48,6 +48,40 @@ def test_blas_threads_pins_and_restores():
     assert blas_thread_counts() == before
 
 
+def test_blas_threads_in_overlapping_threads_restore_only_at_the_last_end():
+    """Two threads' blocks overlap (a worker with two threads): the first to end leaves
+    the other's one thread in place; the counts from before come back at the last end;
+    a nested block with another count is undone at its own end."""
+    import threading
+
+    np.ones((64, 64)) @ np.ones((64, 64))
+    before = blas_thread_counts()
+    if not before:
+        pytest.skip("no OpenBLAS loaded (another BLAS: pin it with OMP_NUM_THREADS=1)")
+    inside, first_done, seen = threading.Event(), threading.Event(), []
+
+    def other():
+        with blas_threads(1):
+            inside.set()
+            first_done.wait(10)
+            seen.append(set(blas_thread_counts().values()))
+    t = threading.Thread(target=other)
+    with blas_threads(2):
+        with blas_threads(1):
+            t.start()
+            inside.wait(10)
+        assert set(blas_thread_counts().values()) == {1}  # the other thread's block runs
+    first_done.set()
+    t.join()
+    assert seen == [{1}]
+    assert blas_thread_counts() == before
+    with blas_threads(1):
+        with blas_threads(2):
+            assert set(blas_thread_counts().values()) == {2}
+        assert set(blas_thread_counts().values()) == {1}
+    assert blas_thread_counts() == before
+
+
 def test_progress_off_a_terminal_writes_plain_lines():
     out = io.StringIO()
     p = Progress(24, stream=out, interval_s=0.0)

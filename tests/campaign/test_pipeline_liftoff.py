@@ -332,6 +332,44 @@ def test_shipped_context_leaves_the_physical_models_and_gives_the_same_bits():
             pd.testing.assert_frame_equal(a._frame(kind), b._frame(kind))
 
 
+def test_batches_of_one_context_in_two_threads_give_their_own_bits():
+    """A worker with two threads (``dask worker --nthreads 2``) runs two batches of one
+    context at the same time: each thread solves in its own workspace, so both batches
+    give the bits they give alone (a shared workspace mixed the two batches' arrays)."""
+    import threading
+
+    import pandas as pd
+
+    cfg, _ = context()
+    shipped = pickle_round_trip(build_context(cfg))
+    batches = ([0, 1, 2], [3, 4, 5])  # the same size: the same workspace arrays
+    alone = [build_context(cfg).run_batch(ids) for ids in batches]
+    start, got, errors = threading.Barrier(2), {}, []
+
+    def run(k):
+        try:
+            start.wait()
+            for _ in range(3):  # again and again, while the other thread solves
+                got[k] = shipped.run_batch(list(batches[k]))
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+    threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    for k in range(2):
+        for kind in ("extrema", "events"):
+            pd.testing.assert_frame_equal(got[k]._frame(kind), alone[k]._frame(kind))
+
+
+def pickle_round_trip(obj):
+    import pickle
+
+    return pickle.loads(pickle.dumps(obj))
+
+
 def test_streamed_lateral_free_round_gives_the_same_extrema(monkeypatch):
     """A lateral free-set round above ``STREAM_ABOVE`` bytes is streamed into the recovery
     (a Nastran-size case never holds its histories whole): made to stream on the default
