@@ -27,7 +27,10 @@ Modes:
     or dask-jobqueue on SLURM/PBS). Start those workers with ``--nthreads 1`` and
     ``OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1`` in their environment (each task also
     pins OpenBLAS to one thread itself, :func:`run_batch`, so a ``--no-nanny`` worker gives
-    the same bits; MKL is not pinned at run time). ``[run] retries`` reaches any scheduler:
+    the same bits; MKL is not pinned at run time). A worker with several threads gives
+    the same bits too (each thread has its own liftoff workspace; the pin holds until the
+    last running task ends), only slower. The batch size follows the workers' memory
+    limits (:meth:`Dispatcher.worker_memory`). ``[run] retries`` reaches any scheduler:
     a batch it gives up on (``KilledWorker``) is resubmitted by the client up to that many
     times. A lost scheduler ends the run with one :class:`SchedulerLostError`.
 
@@ -327,6 +330,21 @@ class Dispatcher:
             client.close()
             raise
         self._client = client
+
+    def worker_memory(self) -> int | None:
+        """The smallest Dask ``memory_limit`` per worker thread among the connected
+        scheduler's workers [bytes] (each thread runs one batch at a time); None without a
+        connected scheduler or when no worker has a limit. Workers that join later are not
+        seen: the batch size is chosen once, before the cases start."""
+        if self._client is None:
+            return None
+        try:
+            workers = self._client.scheduler_info().get("workers", {}).values()
+        except Exception:  # the scheduler's answer is advice here, never a failure
+            return None
+        limits = [int(w["memory_limit"]) // max(1, int(w.get("nthreads") or 1))
+                  for w in workers if w.get("memory_limit")]
+        return min(limits) if limits else None
 
     def close(self) -> None:
         """Detach from the scheduler (if attached)."""

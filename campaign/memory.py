@@ -4,8 +4,9 @@ A batch's working memory grows with its cases (the liftoff solves hold the modal
 and responses of every case of the batch); at Nastran size a 16-case batch needs ~12 GB.
 :func:`memory_batch_size` caps a batch size, by the context's own estimate
 (``context.batch_bytes(n)``), so that a batch takes at most :data:`BATCH_BYTES_MAX` and
-the batches in flight on a local machine fit :data:`MEMORY_SHARE` of its available
-memory. Results never depend on the batch size.
+the batches in flight fit :data:`MEMORY_SHARE` of the memory they run in: on a local
+machine its available memory, on an external scheduler the smallest memory limit per
+worker thread among its workers. Results never depend on the batch size.
 """
 
 from __future__ import annotations
@@ -34,15 +35,18 @@ def available_memory() -> int | None:
 
 
 def memory_batch_size(context, batch_size: int, processes: int | None,
-                      available: int | None = None) -> tuple[int, str]:
+                      available: int | None = None,
+                      worker_limit: int | None = None) -> tuple[int, str]:
     """``(batch size, line)``: ``batch_size``, or the largest smaller one whose batch fits,
     with the line that says so.
 
     A batch's memory is the context's estimate (``context.batch_bytes(n)``, when it has
     one). The budget of a batch is :data:`MEMORY_SHARE` of the memory available on this
     machine shared by ``processes`` local processes running a batch each, and at most
-    :data:`BATCH_BYTES_MAX`. ``processes=None`` (an external scheduler: its workers'
-    memory is not known here) applies the second only.
+    :data:`BATCH_BYTES_MAX`. ``processes=None`` (an external scheduler) applies the
+    second, and with ``worker_limit`` (bytes: the smallest Dask ``memory_limit`` per
+    worker thread, :meth:`~mcloads.campaign.dispatch.Dispatcher.worker_memory`; each
+    thread runs a batch) also :data:`MEMORY_SHARE` of that limit.
     """
     estimate = getattr(context, "batch_bytes", None)
     if estimate is None:
@@ -55,6 +59,10 @@ def memory_batch_size(context, batch_size: int, processes: int | None,
             budget = MEMORY_SHARE * available / procs
             why = (f"{MEMORY_SHARE:.0%} of the {available / 2 ** 30:.1f} GB available, for "
                    f"{procs} process{'es' if procs > 1 else ''}")
+    elif worker_limit and MEMORY_SHARE * worker_limit < budget:
+        budget = MEMORY_SHARE * worker_limit
+        why = (f"{MEMORY_SHARE:.0%} of the scheduler's smallest worker memory limit, "
+               f"{worker_limit / 2 ** 30:.1f} GB a thread")
     n = batch_size
     while n > 1 and estimate(n) > budget:
         n = max(1, min(n - 1, int(n * budget / estimate(n))))

@@ -271,9 +271,10 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
                 stopped_at, stop_line = stop.n, stop.line()
     remaining = [c for c in range(cfg.cases) if c not in done_cases
                  and (stopped_at is None or c < stopped_at)]
+    external = dispatcher.scheduler is not None
     batch_size, memory_line = memory_batch_size(
-        context, cfg.run.batch_size,
-        None if dispatcher.scheduler is not None else max(1, dispatcher.workers))
+        context, cfg.run.batch_size, None if external else max(1, dispatcher.workers),
+        worker_limit=dispatcher.worker_memory() if external else None)
     todo = batch_cases(remaining, batch_size, first=first_part)
     progress = Progress(cfg.cases, done=len(done_cases), stream=progress_stream,
                         reporter=reporter)

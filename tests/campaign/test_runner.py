@@ -130,7 +130,50 @@ def test_memory_batch_size_rule(monkeypatch):
     assert memory.memory_batch_size(ctx, 16, 8, available=gb)[0] == 1  # at least 1
     n, line = memory.memory_batch_size(ctx, 16, None, available=gb)  # a scheduler's workers
     assert n == 7 and "at most 8.0 GB a batch" in line
+    # a scheduler whose smallest worker limit is 6 GB a thread: 3 GB a batch, 2 cases
+    n, line = memory.memory_batch_size(ctx, 16, None, available=gb, worker_limit=6 * gb)
+    assert n == 2 and "50% of the scheduler's smallest worker memory limit, 6.0 GB" in line
+    assert memory.memory_batch_size(ctx, 16, None, worker_limit=100 * gb)[0] == 7
+    assert memory.memory_batch_size(ctx, 16, 2, available=100 * gb,
+                                    worker_limit=gb)[0] == 7  # local: the machine's
     assert memory.memory_batch_size(SimpleNamespace(), 16, 2, available=gb) == (16, "")
+
+
+def test_scheduler_workers_memory_limit_caps_the_batches(small_cfg, reference_dir, tmp_path,
+                                                        same_results, null_stream):
+    """On an external scheduler the batch follows the smallest worker memory limit per
+    thread (Dask's ``memory_limit``): the same results, more parts, and the line says so."""
+    import dask
+    from distributed import LocalCluster
+
+    from mcloads.campaign import memory
+    from mcloads.campaign.dispatch import Dispatcher
+    from mcloads.campaign.events import build_context
+
+    cfg = small_cfg()
+    limit = int(build_context(cfg).batch_bytes(3) / memory.MEMORY_SHARE) + 1
+    off = {f"distributed.worker.memory.{k}": False for k in ("target", "spill", "pause",
+                                                               "terminate")}
+    with dask.config.set(off):  # a limit far below this process's RSS: never pause
+        cluster = LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                               memory_limit=2 * limit, dashboard_address=None,
+                               silence_logs=50)
+    try:
+        d = Dispatcher(scheduler=cluster.scheduler_address)
+        assert d.worker_memory() is None  # not connected
+        d.connect()
+        assert d.worker_memory() == limit  # two threads share the worker's limit
+        d.close()
+        out = tmp_path / "run"
+        summary = run_campaign(cfg, out, scheduler=cluster.scheduler_address,
+                               progress_stream=null_stream)
+    finally:
+        cluster.close()
+    assert summary.done == SMALL_CASES and summary.failed == 0
+    assert len(_parts(out)) == -(-SMALL_CASES // 3)  # batches of 3, not 8
+    assert any(line.startswith(f"mcloads: batches of 3 cases, not {cfg.run.batch_size}:")
+               and "worker memory limit" in line for line in summary.lines())
+    same_results(out, reference_dir)
 
 
 def test_batches_made_smaller_to_fit_memory_give_the_same_results(
