@@ -62,8 +62,8 @@ class PhaseReporter:
     """Progress of the phases of a command on ``stream`` (default stderr); see the module.
 
     ``phase(key, total=None, label=None, done=0)`` starts a phase (ending the current one),
-    ``update(done=None, advance=0, failed=None, total=None)`` reports within it, ``end()``
-    ends it, ``summary()`` ends the last one and writes the timing line. ``timings`` holds
+    ``update(done=None, advance=0, failed=None, total=None)`` reports within it,
+    ``note(text)`` writes a line for the user, ``end()`` ends it, ``summary()`` ends the last one and writes the timing line. ``timings`` holds
     the seconds per phase key (in first-start order).
     """
 
@@ -133,6 +133,21 @@ class PhaseReporter:
         self._emit("end", now)
         self.timings[self.key] = self.timings.get(self.key, 0.0) + (now - self.t_phase)
         self.key = None
+
+    def note(self, text: str) -> None:
+        """A one-off line for the user while a phase runs (e.g. the batch size made smaller
+        to fit the memory): its own line in every mode but quiet (json: ``{"phase":
+        "note", "text": ...}``); in tty mode the phase's line is drawn again below it."""
+        if self.mode == "quiet":
+            return
+        if self.mode == "json":
+            self._write(json.dumps({"phase": "note", "text": text}) + "\n")
+            return
+        redraw = self.mode == "tty" and self._width > 0
+        self.clear()
+        self._write(text + "\n")
+        if redraw and self.key is not None:
+            self._emit("update")
 
     def callback(self, key: str, label: str | None = None):
         """``f(done, total)``: a plain callback starting/updating phase ``key`` (for code that

@@ -275,6 +275,8 @@ def _run(cfg, store, out_dir, resuming, dispatcher, t0, smoke, build_context,
     batch_size, memory_line = memory_batch_size(
         context, cfg.run.batch_size, None if external else max(1, dispatcher.workers),
         worker_limit=dispatcher.worker_memory() if external else None)
+    if memory_line and reporter is not None:
+        reporter.note(memory_line)  # at the start, not only in the closing summary
     todo = batch_cases(remaining, batch_size, first=first_part)
     progress = Progress(cfg.cases, done=len(done_cases), stream=progress_stream,
                         reporter=reporter)

@@ -159,6 +159,32 @@ def test_piped_lines_are_periodic_within_a_phase():
     assert lines[-1].startswith("mcloads: cases 100/100 cases done in 100.0 s")
 
 
+def test_a_note_is_its_own_line_in_every_mode():
+    """``note``: a line of its own, piped or on a terminal (the phase's line drawn again
+    below it), one JSON object in json mode, nothing when quiet."""
+    note = "mcloads: batches of 1 case, not 16: ..."
+    out, clock = _Tty(), _Clock()
+    rep = PhaseReporter(stream=out, clock=clock)
+    rep.phase("models")
+    rep.note(note)
+    rep.end()
+    lines = out.getvalue().split("\n")
+    assert lines[0].endswith(note) and "\r" in lines[0]  # the models line erased first
+    assert lines[1].startswith("\rmcloads: building models")  # drawn again, then ended
+    piped = io.StringIO()
+    rep = PhaseReporter(stream=piped, clock=clock)
+    rep.phase("models")
+    rep.note(note)
+    assert piped.getvalue().splitlines() == ["mcloads: building models ...", note]
+    js = io.StringIO()
+    rep = PhaseReporter(stream=js, mode="json", clock=clock)
+    rep.note(note)
+    assert json.loads(js.getvalue()) == {"phase": "note", "text": note}
+    quiet = io.StringIO()
+    PhaseReporter(stream=quiet, mode="quiet").note(note)
+    assert quiet.getvalue() == ""
+
+
 def test_local_cluster_starts_without_the_dashboard_port(monkeypatch):
     """A second concurrent run must not see "Port 8787 is already in use": the scheduler's
     HTTP server asks for a free port (":0"), no dashboard."""

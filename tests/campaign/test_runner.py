@@ -186,12 +186,20 @@ def test_batches_made_smaller_to_fit_memory_give_the_same_results(
     cfg = small_cfg()
     per_three = build_context(cfg).batch_bytes(3)
     monkeypatch.setattr(memory, "available_memory", lambda: int(per_three / memory.MEMORY_SHARE))
-    out = tmp_path / "run"
-    summary = run_campaign(cfg, out, workers=0, progress_stream=null_stream)
+    import io
+
+    from mcloads.campaign.progress import PhaseReporter
+
+    out, shown = tmp_path / "run", io.StringIO()
+    summary = run_campaign(cfg, out, workers=0, progress_stream=null_stream,
+                           reporter=PhaseReporter(stream=shown, mode="lines"))
     assert summary.done == SMALL_CASES and summary.failed == 0
     assert len(_parts(out)) == -(-SMALL_CASES // 3)  # batches of 3, not 8
-    assert any(line.startswith(f"mcloads: batches of 3 cases, not {cfg.run.batch_size}:")
-               for line in summary.lines())
+    line = f"mcloads: batches of 3 cases, not {cfg.run.batch_size}:"
+    assert any(x.startswith(line) for x in summary.lines())
+    shown = shown.getvalue().splitlines()  # said before the cases start, too
+    first_case = next(i for i, x in enumerate(shown) if x.startswith("mcloads: cases"))
+    assert any(x.startswith(line) for x in shown[:first_case])
     same_results(out, reference_dir)
 
 
