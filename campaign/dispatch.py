@@ -392,6 +392,10 @@ class Dispatcher:
                 dask.config.set({"distributed.scheduler.allowed-failures": self.retries,
                               "distributed.worker.daemon": False,
                               "distributed.admin.system-monitor.gil.enabled": False,
+                              # the statistical profiler takes the GIL every 10 ms from
+                              # the batch's thread: 7-12 % of a local worker's time on
+                              # the default campaign (alternated runs); nothing reads it
+                              "distributed.worker.profile.enabled": False,
                               "distributed.nanny.pre-spawn-environ": worker_environ()}):
             if self.scheduler:
                 self.connect()
