@@ -37,9 +37,17 @@ the current ``load_avg_1min`` (a load above 0 means other work shared the cores)
                        lateral plane) at the ns per mode-step of
                        ``mcloads.models.transient.solve_uncoupled`` on a (16, n_modes,
                        n_steps) batch with reused ``out=`` buffers. Each part and the sum, ms.
-``ratios``             ``speedup_2_vs_loop`` (target >= 5), ``speedup_sync_vs_loop``
+``round_ratios``       ``speedup_2_vs_loop`` (target >= 5), ``speedup_sync_vs_loop``
                        (>= 3), ``speedup_2_vs_1`` (>= 1.8), ``sync_over_floor`` = sync ms per
-                       case / floor ms (<= 2); all from steady rates.
+                       case / floor ms (<= 2); all from steady rates, within one round.
+``ratios``             the medians of the rounds' ratios (``per_round``: each round's) and
+                       the median ms per case of each measurement.
+
+``--rounds R`` (default 3): every measurement above (the three campaign runs, the loop, the
+floor) once per round, in an order reversed every other round; each line carries its
+``round``. This VM's memory bandwidth varies 2x over seconds (a 64 MB copy: 4.3 to 8.6
+ms), so measurements minutes apart disagree by 30 % or more; ratios taken within a round,
+then their median, are what one run can say.
 ``outside_kernels``    share of the wall time (the synchronous run and the 1-worker run)
                        outside solve and recovery: sampling, forcing synthesis, transfer and
                        storage (target < 10 %).
@@ -93,7 +101,7 @@ switch lies inside it).
 
     python benchmarks/bench_campaign.py             # 192 cases per campaign run, 24 loop cases
     python benchmarks/bench_campaign.py --cases 1000
-    python benchmarks/bench_campaign.py --quick     # 32 cases, 6 loop cases, smaller floor probes
+    python benchmarks/bench_campaign.py --quick     # 32 cases, 6 loop cases, smaller floor probes, 1 round
 """
 
 from __future__ import annotations
@@ -600,18 +608,34 @@ def floor(ctx, liftoff_steps, n_steps, quick=False):
             "floor_ms": round(sum(parts.values()), 3)}
 
 
+def _ratios(sync, one, two, rate, floor_ms):
+    """The four target ratios of one set of measurements (steady rates, cases/s)."""
+    return {"speedup_2_vs_loop": two / rate, "speedup_sync_vs_loop": sync / rate,
+            "speedup_2_vs_1": two / one, "sync_over_floor": 1e3 / sync / floor_ms}
+
+
+def _met(ratios):
+    return {k: bool(v <= TARGETS[k] if k == "sync_over_floor" else v >= TARGETS[k])
+            for k, v in ratios.items()}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=192)
     ap.add_argument("--batch-size", type=int, default=16)
     ap.add_argument("--loop-cases", type=int, default=24)
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="interleaved rounds of every measurement (the ratios: medians over "
+                         "the rounds' own ratios)")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--rates-only", action="store_true",
                     help="only the campaign rates (no pyyeti needed): run it with another "
                          "installation's python for a before/after line")
     args = ap.parse_args(argv)
     if args.quick:
-        args.cases, args.batch_size, args.loop_cases = 32, 8, 6
+        args.cases, args.batch_size, args.loop_cases, args.rounds = 32, 8, 6, 1
+    if args.rounds < 1:
+        ap.error("--rounds must be >= 1")
 
     from mcloads.campaign.config import load_config
     from mcloads.campaign.events import liftoff as pipeline
@@ -620,50 +644,79 @@ def main(argv=None):
     cfg = load_config(None, overrides={"cases": args.cases, "batch_size": args.batch_size})
     np.ones(2) @ np.ones(2)  # OpenBLAS loaded before its threads are counted
     emit(measurement="environment", cases=args.cases, batch_size=args.batch_size,
-         loop_cases=args.loop_cases, blas_threads=sorted(set(blas_thread_counts().values())),
+         loop_cases=args.loop_cases, rounds=args.rounds,
+         blas_threads=sorted(set(blas_thread_counts().values())),
          blas_env="OPENBLAS_NUM_THREADS=OMP_NUM_THREADS=MKL_NUM_THREADS=1 (set by this script)")
-    with tempfile.TemporaryDirectory() as tmp:
-        sync = run(cfg, Path(tmp) / "sync", 0)
-        one = run(cfg, Path(tmp) / "one", 1, rss_probe=True)
-        two = run(cfg, Path(tmp) / "two", 2)
-    for name, r in (("sync", sync), ("1", one), ("2", two)):
-        s = r["summary"]
-        emit(measurement="campaign_rate", workers=name, wall_s=round(r["wall"], 3),
-             cases_per_s=round(s.done / r["wall"], 3), done=s.done, failed=s.failed,
-             steady_cases_per_s=round(r["steady"], 3),
-             steady_ms_per_case=round(1e3 / r["steady"], 2), cases=args.cases)
-    emit(measurement="campaign_speedup", speedup_2_vs_1_steady=round(two["steady"] / one["steady"], 3),
-         speedup_2_vs_1_wall=round(one["wall"] / two["wall"], 3), target=1.8)
+    loop = ctx = None
+    if not args.rates_only:
+        ctx = pipeline.build_context(cfg)
+        loop = PyyetiLoop(ctx)
+    rounds = []
+    for rnd in range(args.rounds):
+        # each round measures everything once, in an order reversed every other round, so
+        # that this VM's drifts (memory bandwidth varies 2x over seconds) fall on every
+        # measurement alike; the ratios are taken within a round
+        got = {}
+        steps = ["sync", "1", "2"] + ([] if args.rates_only else ["loop", "floor"])
+        with tempfile.TemporaryDirectory() as tmp:
+            for what in (steps if rnd % 2 == 0 else steps[::-1]):
+                if what in ("sync", "1", "2"):
+                    w = {"sync": 0, "1": 1, "2": 2}[what]
+                    got[what] = run(cfg, Path(tmp) / what, w, rss_probe=(w == 1 and rnd == 0))
+                elif what == "loop":
+                    got["loop"] = loop_rate(loop, args.loop_cases)
+                else:
+                    got["floor"] = floor(ctx, loop.liftoff_steps, loop.t.size,
+                                         quick=args.quick)
+        for name in ("sync", "1", "2"):
+            r = got[name]
+            s = r["summary"]
+            emit(measurement="campaign_rate", round=rnd, workers=name,
+                 wall_s=round(r["wall"], 3), cases_per_s=round(s.done / r["wall"], 3),
+                 done=s.done, failed=s.failed, steady_cases_per_s=round(r["steady"], 3),
+                 steady_ms_per_case=round(1e3 / r["steady"], 2), cases=args.cases)
+        emit(measurement="campaign_speedup", round=rnd,
+             speedup_2_vs_1_steady=round(got["2"]["steady"] / got["1"]["steady"], 3),
+             speedup_2_vs_1_wall=round(got["1"]["wall"] / got["2"]["wall"], 3), target=1.8)
+        if not args.rates_only:
+            rate, times = got["loop"]
+            emit(measurement="pyyeti_loop", round=rnd, cases=args.loop_cases,
+                 cases_per_s=round(rate, 3),
+                 ms_per_case_median=round(float(np.median(times)) * 1e3, 2),
+                 ms_per_case_mean=round(float(times.mean()) * 1e3, 2), steps=loop.t.size,
+                 values_per_case=loop.n_values // args.loop_cases,
+                 liftoff_steps=sorted(set(loop.liftoff_steps)))
+            emit(measurement="floor", round=rnd, **got["floor"])
+            ratios = _ratios(got["sync"]["steady"], got["1"]["steady"], got["2"]["steady"],
+                             rate, got["floor"]["floor_ms"])
+            emit(measurement="round_ratios", round=rnd,
+                 **{k: round(v, 3) for k, v in ratios.items()}, met=_met(ratios))
+            got["ratios"] = ratios
+        rounds.append(got)
+    first = rounds[0]
     if args.rates_only:
         return
 
-    ctx = pipeline.build_context(cfg)
-    loop = PyyetiLoop(ctx)
-    rate, times = loop_rate(loop, args.loop_cases)
-    n_steps = loop.t.size
-    emit(measurement="pyyeti_loop", cases=args.loop_cases, cases_per_s=round(rate, 3),
-         ms_per_case_median=round(float(np.median(times)) * 1e3, 2),
-         ms_per_case_mean=round(float(times.mean()) * 1e3, 2), steps=n_steps,
-         values_per_case=loop.n_values // args.loop_cases,
-         liftoff_steps=sorted(set(loop.liftoff_steps)))
     emit(measurement="loop_validation", case=0, **validate(ctx, loop))
-    fl = floor(ctx, loop.liftoff_steps, n_steps, quick=args.quick)
-    emit(measurement="floor", **fl)
 
-    sync_ms = 1e3 / sync["steady"]
-    ratios = {"speedup_2_vs_loop": two["steady"] / rate,
-              "speedup_sync_vs_loop": sync["steady"] / rate,
-              "speedup_2_vs_1": two["steady"] / one["steady"],
-              "sync_over_floor": sync_ms / fl["floor_ms"]}
-    emit(measurement="ratios", **{k: round(v, 3) for k, v in ratios.items()},
-         speedup_1_vs_loop=round(one["steady"] / rate, 3),
-         sync_ms_per_case=round(sync_ms, 2), loop_ms_per_case=round(1e3 / rate, 2),
-         floor_ms=fl["floor_ms"], loop_over_floor=round(1e3 / rate / fl["floor_ms"], 3),
-         targets=TARGETS,
-         met={k: bool(v <= TARGETS[k] if k == "sync_over_floor" else v >= TARGETS[k])
-              for k, v in ratios.items()})
+    def med(values):
+        return float(np.median(values))
+    ratios = {k: med([g["ratios"][k] for g in rounds]) for k in TARGETS}
+    sync_ms = med([1e3 / g["sync"]["steady"] for g in rounds])
+    loop_ms = med([1e3 / g["loop"][0] for g in rounds])
+    floor_ms = med([g["floor"]["floor_ms"] for g in rounds])
+    emit(measurement="ratios", rounds=args.rounds,
+         **{k: round(v, 3) for k, v in ratios.items()},
+         per_round={k: [round(g["ratios"][k], 3) for g in rounds] for k in TARGETS},
+         speedup_1_vs_loop=round(med([g["1"]["steady"] / g["loop"][0] for g in rounds]), 3),
+         sync_ms_per_case=round(sync_ms, 2), loop_ms_per_case=round(loop_ms, 2),
+         one_ms_per_case=round(med([1e3 / g["1"]["steady"] for g in rounds]), 2),
+         two_ms_per_case=round(med([1e3 / g["2"]["steady"] for g in rounds]), 2),
+         floor_ms=round(floor_ms, 3), loop_over_floor=round(loop_ms / floor_ms, 3),
+         targets=TARGETS, met=_met(ratios))
 
-    for name, r in (("sync", sync), ("1", one)):
+    for name in ("sync", "1"):
+        r = first[name]
         t = r["summary"].timings
         kernels = t.get("solve", 0.0) + t.get("recovery", 0.0)
         loop_wall = r["dispatch_wall"]
@@ -674,6 +727,7 @@ def main(argv=None):
              share_outside=round(1.0 - kernels / loop_wall, 4),
              share_outside_in_batches=round(1.0 - kernels / max(sum(t.values()), 1e-12), 4),
              target=0.10)
+    one = first["1"]
     if one["rss"]:
         (n0, r0), (n1, r1) = one["rss"][0], one["rss"][-1]
         emit(measurement="worker_rss", cases_first=n0, peak_rss_mb_first=round(r0, 1),
