@@ -10,9 +10,10 @@ the current ``load_avg_1min`` (a load above 0 means other work shared the cores)
 ``campaign_rate``      cases/s of ``run_campaign`` synchronously in this process
                        (``workers="sync"``), with 1 and with 2 local workers (sampling,
                        forcing, liftoff switching, recovery, storage);
-                       ``steady_cases_per_s`` counts the cases after the first written batch
-                       over the time since it (no cluster start-up, model shipping or
-                       first-call compilation); ``done`` / ``failed`` cases.
+                       ``steady_cases_per_s`` counts the cases written after every worker's
+                       first batch (the first ``max(1, workers)`` writes) over the time since
+                       the last of those (no cluster start-up, model shipping or first-call
+                       compilation); ``done`` / ``failed`` cases.
 ``campaign_speedup``   2 workers over 1 (target >= 1.8).
 ``pyyeti_loop``        the pyyeti-style serial loop on the project's per-case workload
                        (below): cases/s, ms per case (median and mean), liftoff steps.
@@ -99,7 +100,7 @@ from x_c interpolated in the step, not from the exact sub-step; the axial pad se
 over the whole record (the project solves a prefix, doubled from 256 steps until the
 switch lies inside it).
 
-    python benchmarks/bench_campaign.py             # 192 cases per campaign run, 24 loop cases
+    python benchmarks/bench_campaign.py             # 384 cases per campaign run, 24 loop cases
     python benchmarks/bench_campaign.py --cases 1000
     python benchmarks/bench_campaign.py --quick     # 32 cases, 6 loop cases, smaller floor probes, 1 round
 """
@@ -161,9 +162,14 @@ def run(cfg, out, workers, rss_probe=False):
     finally:
         runner.Dispatcher = real
     wall = time.perf_counter() - t0
-    first_t, first_n = stamps[0]
+    # steady: from the time every worker has written its first batch (each worker's
+    # first batch compiles the kernels; with 2 workers the second one's may end ~0.4 s
+    # after the first's, and counting from the first write put that inside the window)
+    skip = max(1, workers)
+    first_t = stamps[skip - 1][0] if len(stamps) > skip else float("nan")
+    first_n = sum(n for _, n in stamps[:skip])
     steady = ((s.done - first_n) / (stamps[-1][0] - first_t)
-              if len(stamps) > 1 and stamps[-1][0] > first_t else float("nan"))
+              if len(stamps) > skip and stamps[-1][0] > first_t else float("nan"))
     # dispatch: from Dispatcher.run (cluster start-up, shipping the models, every batch,
     # transfer and the client's writes) to the last write
     return {"summary": s, "wall": wall, "steady": steady, "rss": rss, "stamps": stamps,
@@ -621,7 +627,7 @@ def _met(ratios):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=192)
+    ap.add_argument("--cases", type=int, default=384)
     ap.add_argument("--batch-size", type=int, default=16)
     ap.add_argument("--loop-cases", type=int, default=24)
     ap.add_argument("--rounds", type=int, default=3,
