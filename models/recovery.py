@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from .errors import InputError
@@ -550,17 +551,44 @@ class _Running:
     def __init__(self, n_out: int):
         self.acc = ExtremaAccumulator(1, n_out)
         self.arg = np.empty((2, n_out), np.intp)
-        self.val = np.empty((2, n_out))
+        self.state = (self.acc._max[0], self.acc._t_max[0], self.acc._min[0],
+                      self.acc._t_min[0])  # views the kernel folds into
 
-    def fold(self, tb: np.ndarray) -> None:
-        """Fold the block extrema in ``arg``/``val`` (times ``tb``), as LoadRecovery does."""
-        (i_max, i_min), (v_max, v_min) = self.arg, self.val
-        self.acc._fold(slice(0, 1), v_max[None], i_max[None], v_min[None], i_min[None], tb,
-                       "loads")
+    def reduce(self, x: np.ndarray, rows: slice, tb: np.ndarray) -> None:
+        """Fold the rows ``rows`` of ``x`` (times ``tb``): numpy's first-occurrence argmax
+        and argmin, then :func:`_fold_rows` (as :meth:`ExtremaAccumulator._fold`)."""
+        i_max, i_min = self.arg[0, rows], self.arg[1, rows]
+        np.argmax(x, axis=-1, out=i_max)
+        np.argmin(x, axis=-1, out=i_min)
+        if not _fold_rows(x, i_max, i_min, tb, rows.start, *self.state):
+            raise InputError("loads", "finite loads", detail="NaN or inf found")
+
+    def commit(self, tb: np.ndarray) -> None:
         self.acc._commit(tb)
 
     def extrema(self) -> Extrema:
         return self.acc.result()
+
+
+@numba.njit(cache=True, nogil=True)
+def _fold_rows(x, i_max, i_min, t, r0, v_max, t_max, v_min, t_min):  # pragma: no cover
+    """Fold row r's values at ``i_max[r]``/``i_min[r]`` (times ``t``) into the running
+    extrema of row ``r0 + r``: only a strictly larger (smaller) value replaces the running
+    one, as :meth:`ExtremaAccumulator._fold`. False, with nothing changed, when a value
+    is not finite (argmax stops at a NaN, so a NaN always shows here). Compiled: the
+    numpy form was a dozen small array calls per block (about 1 ms a default case)."""
+    for r in range(x.shape[0]):
+        if not (np.isfinite(x[r, i_max[r]]) and np.isfinite(x[r, i_min[r]])):
+            return False
+    for r in range(x.shape[0]):
+        a, b, j = x[r, i_max[r]], x[r, i_min[r]], r0 + r
+        if a > v_max[j]:
+            v_max[j] = a
+            t_max[j] = t[i_max[r]]
+        if b < v_min[j]:
+            v_min[j] = b
+            t_min[j] = t[i_min[r]]
+    return True
 
 
 class CaseExtrema:
@@ -570,7 +598,8 @@ class CaseExtrema:
     responses straight into the padded block buffer (``fill``); there is no per-chunk
     validation, no intermediate copy and no accumulator object per call. (A compiled
     one-pass argmax/argmin measured 2.2 ns per value, branch-free 1.6, against 0.9 for
-    numpy's vectorised argmax and argmin: the reduction stays numpy's.) The products are
+    numpy's vectorised argmax and argmin: the reduction stays numpy's; the fold of each
+    slab's extrema into the running ones is compiled, :func:`_fold_rows`.) The products are
     the same BLAS calls of the same shapes on the same operands (blocks of ``BLOCK_STEPS``
     counted from each segment's start, zero padded; ``_slab_rows`` rows per product) and
     the reduction is the same first-occurrence fold, so extrema and histories are bitwise
@@ -628,13 +657,14 @@ class CaseExtrema:
             fill(blk[:, :m], k0, k1)
             blk[:, m:w] = 0.0
             hist = self._history_block("total", m)
+            tb = t[k0:k1]
             for r0 in range(0, self.n_out, slab):
                 rows = slice(r0, min(r0 + slab, self.n_out))
                 o = np.matmul(ltm[rows], blk[:, :w], out=out[:rows.stop - r0, :w])
                 if l0 is not None:
                     o += l0[rows, None]
-                self._reduce(o, m, run, hist, rows)
-            run.fold(t[k0:k1])
+                self._reduce(o, m, run, hist, rows, tb)
+            run.commit(tb)
             if parts is not None:
                 p_ltms, p_rec = parts
                 n_f, n_m = p_ltms.n_forced, p_ltms.n_modes
@@ -674,10 +704,10 @@ class CaseExtrema:
             if ltms.l0 is not None:
                 ps += ltms.l0[rows, None]
             dyn = np.matmul(ltms.ltm_q[rows], ab, out=dyn_out[:n_rows, :w])
-            self._reduce(ps, m, run_ps, h_ps, rows)
-            self._reduce(dyn, m, run_dyn, h_dyn, rows)
-        run_ps.fold(tb)
-        run_dyn.fold(tb)
+            self._reduce(ps, m, run_ps, h_ps, rows, tb)
+            self._reduce(dyn, m, run_dyn, h_dyn, rows, tb)
+        run_ps.commit(tb)
+        run_dyn.commit(tb)
 
     def _history_block(self, key, m):
         if self._items is None:
@@ -686,8 +716,8 @@ class CaseExtrema:
         self._hist[key].append(h)
         return h
 
-    def _reduce(self, o, m, run, hist, rows) -> None:
-        _slab_extrema(o[:, :m], run.arg, run.val, rows)
+    def _reduce(self, o, m, run, hist, rows, tb) -> None:
+        run.reduce(o[:, :m], rows, tb)
         if hist is not None:
             sel = (self._items >= rows.start) & (self._items < rows.stop)
             hist[sel] = o[self._items[sel] - rows.start, :m]

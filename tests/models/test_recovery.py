@@ -378,6 +378,26 @@ def test_case_extrema_equal_load_recovery_bitwise(n_out, lengths):
     np.testing.assert_array_equal(a.histories[0], lean.histories())
 
 
+def test_case_extrema_ties_keep_the_first_time_like_load_recovery():
+    """Values repeated within and across blocks and segments (integer loads): the first
+    occurrence's time, as LoadRecovery's fold (only a strictly larger value replaces)."""
+    rng = np.random.default_rng(9)
+    n_out, lengths = 9, [700, 1500, 40]
+    t = np.arange(sum(lengths)) * 1e-3
+    ref, lean, k = rc.LoadRecovery(1, n_out), rc.CaseExtrema(n_out), 0
+    for n in lengths:
+        ltm = rc.DisplacementLTM(rng.integers(-2, 3, (n_out, 4)).astype(float),
+                                 rng.integers(-3, 4, n_out).astype(float))
+        z = rng.integers(-1, 2, (4, n)).astype(float)
+        ref.update(ltm, t[k:k + n], q=z[None])
+        lean.segment(ltm, t[k:k + n], lambda dst, k0, k1, z=z: dst.__setitem__(..., z[:, k0:k1]))
+        k += n
+    a, b = ref.result().total, lean.result()
+    assert len(np.unique(a.max)) < n_out  # ties indeed
+    for key in ("max", "min", "t_max", "t_min"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
+
+
 def test_case_extrema_parts_equal_load_recovery_bitwise():
     rng = np.random.default_rng(6)
     n_out, n_f, n_m, n = 5, 3, 4, 2500
