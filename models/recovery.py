@@ -737,6 +737,35 @@ class CaseExtrema:
         return np.concatenate(parts, axis=1) if parts else np.empty((self._items.size, 0))
 
 
+def fill_mode_acceleration(dst, f, v, a, two_zeta_omega, d=None, rigid_cols=None) -> None:
+    """``dst = [f ; a + 2 zeta omega v ; d[rigid_cols]]``, the one-product mode-acceleration
+    block (``f`` (n_f, m) forces, ``v``, ``a`` (n_modes, m) modal velocity and acceleration,
+    ``two_zeta_omega`` (n_modes,) or (n_modes, 1), ``d`` the modal displacements whose
+    ``rigid_cols`` rows close the block). One compiled pass with numpy's element operations
+    (``fl(fl(2 zeta omega v) + a)``, no fused multiply-add): the bits of forming it with
+    numpy, in a third of the time of its five array calls per block."""
+    rigid = _NO_ROWS if rigid_cols is None else np.asarray(rigid_cols, dtype=np.intp)
+    _fill_acceleration(dst, f, v, a, np.ravel(two_zeta_omega), v if d is None else d, rigid)
+
+
+_NO_ROWS = np.empty(0, np.intp)
+
+
+@numba.njit(cache=True, nogil=True)
+def _fill_acceleration(dst, f, v, a, tzo, d, rigid):  # pragma: no cover - compiled
+    n_f, n_m, m = f.shape[0], v.shape[0], f.shape[1]
+    for i in range(n_f):
+        for k in range(m):
+            dst[i, k] = f[i, k]
+    for i in range(n_m):
+        c = tzo[i]
+        for k in range(m):
+            dst[n_f + i, k] = c * v[i, k] + a[i, k]
+    for j in range(rigid.size):
+        for k in range(m):
+            dst[n_f + n_m + j, k] = d[rigid[j], k]
+
+
 def _slab_extrema(x: np.ndarray, arg: np.ndarray, val: np.ndarray, rows: slice) -> None:
     """First-occurrence argmax/argmin of each row of ``x`` and their values into
     ``arg[:, rows]`` and ``val[:, rows]``."""

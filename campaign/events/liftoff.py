@@ -60,7 +60,7 @@ from mcloads.models.liftoff import (Contact, ModeSet, SegmentStream, SparseForce
                                     residual_flexibility_row, solve_liftoff)
 from mcloads.models.modal_model import ModalModel, spd_solve
 from mcloads.models.recovery import (BLOCK_STEPS, AccelerationLTM, CaseExtrema,
-                                     DisplacementLTM)
+                                     DisplacementLTM, fill_mode_acceleration)
 
 from ..batch import ExtremaRows, run_batch
 from ..contexts import ContextOutputs
@@ -738,16 +738,13 @@ def _rows_fill(seg, which: int):
 def _acceleration_fill(values, seg, r: AxisRecovery):
     """Block filler of the one-product mode acceleration ``[f ; q'' + 2 zeta omega q' ;
     q_rigid]`` of segment ``seg`` (the same element operations as forming it whole)."""
-    n_f, n_m = values.shape[0], r.two_zeta_omega.shape[0]
+    tzo = np.ravel(r.two_zeta_omega)
+    rigid = None if r.rigid_cols is None else np.asarray(r.rigid_cols, dtype=np.intp)
 
-    def fill(dst, k0, k1):
+    def fill(dst, k0, k1):  # rigid: the rigid part of the relative displacements
         d, v, a = seg.columns(k0, k1)
-        dst[:n_f] = values[:, seg.start + k0:seg.start + k1]
-        dyn = dst[n_f:n_f + n_m]
-        np.multiply(r.two_zeta_omega, v, out=dyn)
-        dyn += a
-        if r.rigid_cols is not None:  # rigid part of the relative displacements
-            dst[n_f + n_m:] = d[r.rigid_cols]
+        fill_mode_acceleration(dst, values[:, seg.start + k0:seg.start + k1], v, a, tzo, d,
+                               rigid)
     return fill
 
 

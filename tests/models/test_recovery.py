@@ -398,6 +398,19 @@ def test_case_extrema_ties_keep_the_first_time_like_load_recovery():
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
 
 
+@pytest.mark.parametrize("rigid", [None, [1], [0, 3]])
+def test_fill_mode_acceleration_has_the_bits_of_numpy(rigid):
+    """The compiled block filler against forming ``[f ; a + 2 zeta omega v ; d[rigid]]``
+    with numpy's element operations (views of larger arrays, as the campaign passes)."""
+    rng = np.random.default_rng(11)
+    f, d, v, a = (rng.standard_normal((n, 3000))[:, 500:1524] for n in (5, 7, 7, 7))
+    tzo = rng.uniform(0.01, 9.0, (7, 1))
+    want = np.concatenate([f, tzo * v + a] + ([] if rigid is None else [d[rigid]]))
+    got = np.full((want.shape[0] + 2, 1024), np.nan)[:want.shape[0]]
+    rc.fill_mode_acceleration(got, f, v, a, tzo, d, rigid)
+    np.testing.assert_array_equal(got, want)
+
+
 def test_case_extrema_parts_equal_load_recovery_bitwise():
     rng = np.random.default_rng(6)
     n_out, n_f, n_m, n = 5, 3, 4, 2500
