@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
+import sys
 import threading
 from contextlib import contextmanager
 
@@ -27,8 +28,19 @@ _OPENBLAS_SYMBOLS = (  # (set, get)
 _FOUND: dict = {}  # path -> (path, set_fn, get_fn): a library stays loaded once loaded
 
 
-def _loaded_openblas() -> list[tuple[str, object, object]]:
-    """``(path, set_fn, get_fn)`` of each OpenBLAS shared library loaded in this process."""
+_SCAN: dict = {"modules": -1, "libs": []}  # the last scan, and len(sys.modules) then
+
+
+def _loaded_openblas(refresh: bool = False) -> list[tuple[str, object, object]]:
+    """``(path, set_fn, get_fn)`` of each OpenBLAS shared library loaded in this process.
+
+    Reading ``/proc/self/maps`` takes ~3 ms in a campaign process (1,300 mappings), and
+    every batch pins its threads: the scan is redone only when a module was imported
+    since the last one (numpy's and scipy's OpenBLAS come with their modules), or with
+    ``refresh``."""
+    if not refresh and len(sys.modules) == _SCAN["modules"]:
+        return list(_SCAN["libs"])
+    n_modules = len(sys.modules)
     paths: list[str] = []
     try:
         with open("/proc/self/maps") as fh:
@@ -63,12 +75,13 @@ def _loaded_openblas() -> list[tuple[str, object, object]]:
                 _FOUND[path] = (path, set_fn, get_fn)
                 out.append(_FOUND[path])
                 break
+    _SCAN.update(modules=n_modules, libs=list(out))
     return out
 
 
 def blas_thread_counts() -> dict[str, int]:
     """Threads of each loaded OpenBLAS library (path -> count); empty when none is found."""
-    return {path: int(get()) for path, _, get in _loaded_openblas()}
+    return {path: int(get()) for path, _, get in _loaded_openblas(refresh=True)}
 
 
 _LOCK = threading.Lock()

@@ -48,6 +48,24 @@ def test_blas_threads_pins_and_restores():
     assert blas_thread_counts() == before
 
 
+def test_openblas_scan_is_redone_after_an_import_only():
+    """The /proc/self/maps scan (~3 ms) is kept until a module is imported."""
+    import sys
+    import types
+
+    from mcloads.models import blas
+
+    np.ones((8, 8)) @ np.ones((8, 8))
+    first = blas._loaded_openblas(refresh=True)
+    n = blas._SCAN["modules"]
+    assert blas._loaded_openblas() == first and blas._SCAN["modules"] == n
+    sys.modules["_mcloads_probe"] = types.ModuleType("_mcloads_probe")
+    try:
+        assert blas._loaded_openblas() == first and blas._SCAN["modules"] == n + 1
+    finally:
+        del sys.modules["_mcloads_probe"]
+
+
 def test_blas_threads_in_overlapping_threads_restore_only_at_the_last_end():
     """Two threads' blocks overlap (a worker with two threads): the first to end leaves
     the other's one thread in place; the counts from before come back at the last end;
