@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -262,14 +263,20 @@ class TruncNormal:
     unit: str = "-"
 
     def ppf(self, u):
-        return self.scipy_dist().ppf(_clip_u(u))
+        return self._frozen.ppf(_clip_u(u))
 
     def cdf(self, x):
-        return self.scipy_dist().cdf(x)
+        return self._frozen.cdf(x)
 
     def scipy_dist(self):
         a, b = (self.lower - self.mean) / self.std, (self.upper - self.mean) / self.std
         return stats.truncnorm(a, b, loc=self.mean, scale=self.std)
+
+    @cached_property
+    def _frozen(self):
+        """:meth:`scipy_dist`, built once: freezing a scipy distribution builds its
+        docstring and signature (~2 ms), and every batch draws from it."""
+        return self.scipy_dist()
 
     @property
     def nominal(self):

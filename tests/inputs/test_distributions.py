@@ -101,3 +101,21 @@ def test_quantity_string_is_a_converted_constant():
     assert d.value == pytest.approx(734e3 / 4.4482216152605)
     with pytest.raises(Exception, match=r"steady_thrust: expected a force unit"):
         parse_distribution("734 s", "f.toml: [engines.s.buildup] steady_thrust", IN_LBF_S, "force")
+
+
+def test_truncated_normal_freezes_its_scipy_law_once_with_the_same_draws():
+    """The frozen scipy law is built once per distribution (freezing costs ~2 ms a batch)
+    and survives pickling; draws are the bits of a freshly frozen law's."""
+    import pickle
+
+    import numpy as np
+
+    from mcloads.inputs.distributions import TruncNormal
+
+    d = TruncNormal(1.0, 2.0, -1.0, 3.0)
+    u = np.linspace(0.01, 0.99, 17)
+    assert d._frozen is d._frozen
+    np.testing.assert_array_equal(d.ppf(u), d.scipy_dist().ppf(u))
+    e = pickle.loads(pickle.dumps(d))
+    assert e == d and hash(e) == hash(d)
+    np.testing.assert_array_equal(e.ppf(u), d.ppf(u))
