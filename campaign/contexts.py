@@ -12,7 +12,14 @@ class ContextOutputs:
     """Mixin: ``extrema_units`` and ``write_static_outputs``."""
 
     def extrema_units(self) -> dict:
-        return dict(zip(self.items["item"], self.items["unit"]))
+        """``{item: unit}`` of the item table (every batch's extrema part carries it). Built
+        once per context: the item table does not change, and building it from the table's
+        string columns took ~3 ms a batch."""
+        cached = self.__dict__.get("_extrema_units")
+        if cached is None:
+            cached = self.__dict__["_extrema_units"] = dict(zip(self.items["item"],
+                                                                self.items["unit"]))
+        return dict(cached)
 
     def model_tables(self) -> dict:
         """``{name: ModalModel}`` of the models whose tables go to ``DIR/model/``."""
