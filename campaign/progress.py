@@ -63,8 +63,9 @@ class PhaseReporter:
 
     ``phase(key, total=None, label=None, done=0)`` starts a phase (ending the current one),
     ``update(done=None, advance=0, failed=None, total=None)`` reports within it,
-    ``note(text)`` writes a line for the user, ``end()`` ends it, ``summary()`` ends the last one and writes the timing line. ``timings`` holds
-    the seconds per phase key (in first-start order).
+    ``note(text)`` writes a line for the user, ``end()`` ends it, ``summary()`` ends the
+    last one and writes the timing line. ``timings`` holds the seconds per phase key (in
+    first-start order).
     """
 
     def __init__(self, stream=None, mode: str = "auto", interval_s: float = 10.0,
