@@ -33,7 +33,9 @@ def test_bitwise_identical_across_modes_and_batch_sizes(small_cfg, tmp_path, sam
 
 @pytest.fixture
 def dask_cluster(tmp_path):
-    """A scheduler and two single-threaded workers, each its own process group."""
+    """A scheduler and two workers, each its own process group: one single-threaded, one
+    with two threads (Dask's default on a multi-core machine is one thread per core; two
+    batches then run in one process at once)."""
     env = dict(os.environ, **SINGLE_THREAD)
     sched_file = tmp_path / "scheduler.json"
     procs = []
@@ -52,8 +54,8 @@ def dask_cluster(tmp_path):
             time.sleep(0.1)
         address = json.loads(sched_file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
-        for _ in range(2):
-            start(["worker", address, "--nworkers", "1", "--nthreads", "1",
+        for threads in ("1", "2"):
+            start(["worker", address, "--nworkers", "1", "--nthreads", threads,
                    "--no-dashboard", "--local-directory", str(tmp_path / "dask-worker")])
         yield address
     finally:
