@@ -24,7 +24,6 @@ from scipy.integrate import solve_ivp
 
 from mcloads.models import liftoff as lo
 from mcloads.models.modes import inertia_relief_flexibility
-from mcloads.models.transient import solve_uncoupled
 
 G = 9.80665
 DT = 1e-3
