@@ -182,7 +182,9 @@ def test_bad_data_warns_per_item_never_raises():
         assert r.basis[3] == "none" and np.isnan(r.value[3])
         assert r.basis[1] == r.basis[2] == "observed-extreme" and r.value[2] == 3.0
         assert np.isfinite(r.value[[0, 4, 5, 6]]).all()
-        ext = np.nanmax(x, axis=0) if side == "max" else np.nanmin(x, axis=0)
+        valid = np.isfinite(x).any(axis=0)  # item 3 has no case: no observed extreme
+        ext = np.full(x.shape[1], np.nan)
+        ext[valid] = (np.nanmax if side == "max" else np.nanmin)(x[:, valid], axis=0)
         ok = np.isfinite(r.value)
         sign = 1.0 if side == "max" else -1.0
         assert np.all(sign * r.value[ok] >= sign * ext[ok])
