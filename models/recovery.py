@@ -743,7 +743,8 @@ def fill_mode_acceleration(dst, f, v, a, two_zeta_omega, d=None, rigid_cols=None
     ``two_zeta_omega`` (n_modes,) or (n_modes, 1), ``d`` the modal displacements whose
     ``rigid_cols`` rows close the block). One compiled pass with numpy's element operations
     (``fl(fl(2 zeta omega v) + a)``, no fused multiply-add): the bits of forming it with
-    numpy, in a third of the time of its five array calls per block."""
+    numpy, about 20 % faster than its five array calls per block (114 -> 90-94 us a
+    default-campaign block)."""
     rigid = _NO_ROWS if rigid_cols is None else np.asarray(rigid_cols, dtype=np.intp)
     _fill_acceleration(dst, f, v, a, np.ravel(two_zeta_omega), v if d is None else d, rigid)
 
