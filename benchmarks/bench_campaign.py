@@ -43,17 +43,17 @@ the current ``load_avg_1min`` (a load above 0 means other work shared the cores)
                        case / floor ms (<= 2); all from steady rates, within one round.
 ``ratios``             the medians of the rounds' ratios (``per_round``: each round's) and
                        the median ms per case of each measurement.
+``outside_kernels``    share of the wall time (round 0's synchronous and 1-worker runs)
+                       outside solve and recovery: sampling, forcing synthesis, transfer and
+                       storage (target < 10 %).
+``worker_rss``         peak RSS of the single worker process after the first batch and at
+                       the end of round 0's 1-worker run (flat = no growth with cases).
 
 ``--rounds R`` (default 3): every measurement above (the three campaign runs, the loop, the
 floor) once per round, in an order reversed every other round; each line carries its
 ``round``. This VM's memory bandwidth varies 2x over seconds (a 64 MB copy: 4.3 to 8.6
 ms), so measurements minutes apart disagree by 30 % or more; ratios taken within a round,
 then their median, are what one run can say.
-``outside_kernels``    share of the wall time (the synchronous run and the 1-worker run)
-                       outside solve and recovery: sampling, forcing synthesis, transfer and
-                       storage (target < 10 %).
-``worker_rss``         peak RSS of the single worker process after the first batch and at
-                       the end of the 1-worker run (flat = no growth with cases).
 
 The pyyeti-style loop, per case, on ``build_context(cfg)`` of the default liftoff campaign:
 
