@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import pandas as pd
 
@@ -233,6 +234,25 @@ def direction_cosines(degrees) -> tuple:
     c[d == 90.0], s[d == 0.0] = 0.0, 0.0
     c[d == 0.0], s[d == 90.0] = 1.0, 1.0
     return c, s
+
+
+def project_directions(out: np.ndarray, cos: np.ndarray, sin: np.ndarray, a: np.ndarray,
+                       b: np.ndarray) -> np.ndarray:
+    """``out[j] = cos[j] a + sin[j] b`` for every direction ``j`` (``out`` (n_dir, n),
+    ``a``, ``b`` (n,) the pitch and yaw histories): one compiled pass with numpy's element
+    operations, ``fl(fl(cos a) + fl(sin b))`` (no fused multiply-add), so the bits of
+    ``cos[:, None] * a + sin[:, None] * b``."""
+    _project(out, np.ascontiguousarray(cos, dtype=float), np.ascontiguousarray(sin, dtype=float),
+             a, b)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _project(out, cos, sin, a, b):  # pragma: no cover - compiled
+    for j in range(cos.size):
+        c, s = cos[j], sin[j]
+        for k in range(a.size):
+            out[j, k] = c * a[k] + s * b[k]
 
 
 def half_turn(degrees) -> tuple:

@@ -68,7 +68,8 @@ from ..event import Event, EventItems
 from ..interfaces import (DIRECTIONS_DEG, acceleration_item, derived_item_names,
                           derived_item_rows, direction_cosines, half_turn, history_extrema,
                           interface_items, interface_required_items, label_interface_items,
-                          load_factor_nodes, mirrored, selected_interfaces)
+                          load_factor_nodes, mirrored, project_directions,
+                          selected_interfaces)
 from ..items import (PLANES, item_row, monitor_bases, output_rows, select_outputs,
                      split_accelerations, with_item_columns)
 
@@ -665,8 +666,7 @@ class LiftoffContext(ContextOutputs):
                 raise RuntimeError(f"case {cid}: axial and lateral time grids differ")
             if buf.get("x") is None or buf["x"].shape[1] != t.size:
                 buf["x"] = np.empty((r + n_lf, t.size))
-                buf["tmp"] = np.empty((own.size, t.size))
-            x, tmp = buf["x"], buf["tmp"]
+            x = buf["x"]
             i = 0
             for itf in self.interfaces:
                 x[i] = np.hypot(pitch[itf.shear], yaw[itf.shear])
@@ -676,9 +676,7 @@ class LiftoffContext(ContextOutputs):
                 np.add(ax[itf.axial], bend, out=x[i + 3])
                 i += 4
                 for base in (itf.moment, itf.shear):
-                    blk = x[i:i + own.size]
-                    np.multiply(cos[:, None], pitch[base][None], out=blk)
-                    blk += np.multiply(sin[:, None], yaw[base][None], out=tmp)
+                    project_directions(x[i:i + own.size], cos, sin, pitch[base], yaw[base])
                     i += own.size
             for node, _ in self.load_factor_nodes:
                 a = self.accel_names[node]

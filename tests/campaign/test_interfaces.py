@@ -257,3 +257,19 @@ def test_derived_items_identical_with_zero_and_two_workers(tmp_path):
                                                    "t_min"]])
     assert len(frames[0]) == 4 * len(derived)
     pd.testing.assert_frame_equal(frames[0], frames[1], check_exact=True)
+
+
+def test_project_directions_has_the_bits_of_numpy():
+    """The compiled direction projection against numpy's element operations, with the
+    exact 0 / 90 deg cosines and signed zeros in the histories."""
+    from mcloads.campaign.interfaces import direction_cosines, project_directions
+
+    rng = np.random.default_rng(4)
+    deg = np.arange(0, 180, 5.0)
+    c, s = direction_cosines(deg)
+    a, b = rng.standard_normal(3000) * 1e5, rng.standard_normal(3000) * 1e5
+    a[::7], b[::11] = -0.0, 0.0
+    want = c[:, None] * a[None] + s[:, None] * b[None]
+    got = project_directions(np.empty((deg.size, a.size)), c, s, a, b)
+    assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+    np.testing.assert_array_equal(got[0], a + 0.0 * b)  # 0 deg: the pitch history
