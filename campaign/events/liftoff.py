@@ -332,6 +332,9 @@ def launcher_contact_stiffness(vehicle: str, pad, free, i: int) -> float:
     return float(k)
 
 
+_THREADS_LOCK = threading.Lock()
+"""Guards the creation of a context's per-thread store (:meth:`LiftoffContext.workspace`)."""
+
 
 @dataclass
 class LiftoffContext(ContextOutputs):
@@ -352,12 +355,12 @@ class LiftoffContext(ContextOutputs):
     load_factor_nodes: tuple = ()  # (node, interface name or "") of the load factors
     accel_names: dict = field(default_factory=dict)  # node -> {axis: acceleration item}
     # scratch arrays of the liftoff solves, reused batch after batch, one per thread
-    # (never shipped)
-    _workspaces: dict = field(default_factory=dict, repr=False, compare=False)
+    # (a threading.local: a thread's arrays go with it; never shipped)
+    _threads: threading.local | None = field(default=None, repr=False, compare=False)
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        state["_workspaces"] = {}
+        state["_threads"] = None
         return state
 
     def workspace(self) -> Workspace:
@@ -366,10 +369,13 @@ class LiftoffContext(ContextOutputs):
         so a batch holds the larger axis's arrays, not the sum of both. A worker with
         several threads (``dask worker --nthreads 2``) runs batches of one context at the
         same time: each thread has its own workspace, never another batch's arrays."""
-        key = threading.get_ident()
-        ws = self._workspaces.get(key)
+        if self._threads is None:
+            with _THREADS_LOCK:  # one threading.local per context, whichever thread asks
+                if self._threads is None:
+                    self._threads = threading.local()
+        ws = getattr(self._threads, "workspace", None)
         if ws is None:
-            ws = self._workspaces[key] = Workspace()
+            ws = self._threads.workspace = Workspace()
         return ws
 
     def batch_bytes(self, n_cases: int) -> int:

@@ -335,8 +335,11 @@ def test_shipped_context_leaves_the_physical_models_and_gives_the_same_bits():
 def test_batches_of_one_context_in_two_threads_give_their_own_bits():
     """A worker with two threads (``dask worker --nthreads 2``) runs two batches of one
     context at the same time: each thread solves in its own workspace, so both batches
-    give the bits they give alone (a shared workspace mixed the two batches' arrays)."""
+    give the bits they give alone (a shared workspace mixed the two batches' arrays), and
+    a finished thread's workspace is freed with it."""
+    import gc
     import threading
+    import weakref
 
     import pandas as pd
 
@@ -344,13 +347,14 @@ def test_batches_of_one_context_in_two_threads_give_their_own_bits():
     shipped = pickle_round_trip(build_context(cfg))
     batches = ([0, 1, 2], [3, 4, 5])  # the same size: the same workspace arrays
     alone = [build_context(cfg).run_batch(ids) for ids in batches]
-    start, got, errors = threading.Barrier(2), {}, []
+    start, got, errors, used = threading.Barrier(2), {}, [], []
 
     def run(k):
         try:
             start.wait()
             for _ in range(3):  # again and again, while the other thread solves
                 got[k] = shipped.run_batch(list(batches[k]))
+            used.append(weakref.ref(shipped.workspace()))
         except Exception as exc:  # pragma: no cover - reported below
             errors.append(exc)
     threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
@@ -362,6 +366,8 @@ def test_batches_of_one_context_in_two_threads_give_their_own_bits():
     for k in range(2):
         for kind in ("extrema", "events"):
             pd.testing.assert_frame_equal(got[k]._frame(kind), alone[k]._frame(kind))
+    gc.collect()
+    assert len(used) == 2 and all(w() is None for w in used)  # a thread's arrays go with it
 
 
 def pickle_round_trip(obj):
