@@ -5,6 +5,9 @@ docs/statistics.md (*Design bound*)."""
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -115,6 +118,36 @@ def test_quantile_accuracy_regression_ceiling_of_the_missed_lines(name, ceiling)
     with this seed; the design family's own quantile, ``q_estimator="rule"``, gave 1.29 /
     0.79 sd at 1,000 trials)."""
     assert _q_rms(name) <= ceiling
+
+
+def _information_bound_script():
+    path = Path(__file__).resolve().parents[3] / "benchmarks" / "bench_information_bound.py"
+    spec = importlib.util.spec_from_file_location("bench_information_bound", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_information_bound_is_analytic_for_normal_and_gumbel_and_rules_out_two_lines():
+    """benchmarks/bench_information_bound.py: the Cramer-Rao sd of the P99.865 quantile
+    (sqrt(n) sd_CR / population sd) equals the closed forms of the normal, sqrt(1 + z^2/2),
+    and of the Gumbel (Fisher information 1/b^2 [[1, g - 1], [g - 1, (1 - g)^2 + pi^2/6]],
+    g Euler's constant; q = a + b y_p); then the two requirement lines it rules out for any
+    asymptotically unbiased estimator, the family known: GEV xi = +0.1 q rms at n = 500
+    (item 9, limit 0.6 sd) and GEV xi = +0.2 cost at n = 100 at the lowest coverage allowed,
+    85 % (item 1, limit 2.5 sd)."""
+    b = _information_bound_script()
+    z = stats.norm.ppf(P)
+    assert b.cr_sd_per_root_n("normal") == pytest.approx(np.sqrt(1 + z * z / 2), rel=1e-8)
+    g, y_p = np.euler_gamma, -np.log(-np.log(P))
+    info = np.array([[1.0, g - 1.0], [g - 1.0, (1.0 - g) ** 2 + np.pi ** 2 / 6]])
+    grad = np.array([1.0, y_p])
+    gumbel = np.sqrt(grad @ np.linalg.solve(info, grad)) / (np.pi / np.sqrt(6))
+    assert b.cr_sd_per_root_n("Gumbel") == pytest.approx(gumbel, rel=1e-8)
+    assert b.cr_sd_per_root_n("GEV xi +0.1") / np.sqrt(500) > 0.6 + 0.15
+    assert stats.norm.ppf(0.85) * b.cr_sd_per_root_n("GEV xi +0.2") / np.sqrt(100) > 2.5
+    assert b.cr_sd_per_root_n("lognormal sigma 0.5") / np.sqrt(500) < 0.6  # feasible, family known
+    assert np.isnan(b.cr_sd_per_root_n("Weibull c 2"))  # non-regular
 
 
 def test_q_estimator_rule_is_the_design_family_quantile_and_leaves_the_design_value():
