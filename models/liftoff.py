@@ -94,6 +94,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import InputError
+from .recovery import add_outer, add_row_offsets
 from .static import static_modal_ic
 from .transient import recurrence_coefficients, run_recurrence, solve_uncoupled
 
@@ -956,7 +957,9 @@ def _modal_forces(phi, f, fv, n_cases, n_steps, out=None):
         for c in range(n_cases):  # one product per case, into its place (no stacked copy)
             np.matmul(rows, fv[c], out=p[c])
         if f.constant is not None:
-            p += (phi.T @ np.asarray(f.constant, float))[None, :, None]
+            p_const = phi.T @ np.asarray(f.constant, float)
+            for c in range(n_cases):  # numpy's additions, without the broadcast's buffering
+                add_row_offsets(p[c], p_const)
         return p
     return np.stack([phi.T @ fv[c] for c in range(n_cases)])
 
@@ -1456,7 +1459,7 @@ def _switch(ctx, s, case, c, k, q, qd, t_dwell, cond_lo, xc_hi, events, located=
         # the holddown force: F_r at the release instant, F_r * shape on the later steps
         held = kept * ctx.hold_shape[case, k:]
         for s2 in (0, 1):
-            ctx.p[s2][case, :, k:] += ctx.rows[s2][:, None] * held[None, :]
+            add_outer(ctx.p[s2][case, :, k:], ctx.rows[s2], held)  # numpy's bits
             ctx.xres[s2][case, k:] += ctx.rdof[s2] * held
         hf = np.zeros(ctx.n_steps)
         hf[k:] = held

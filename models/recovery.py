@@ -662,7 +662,7 @@ class CaseExtrema:
                 rows = slice(r0, min(r0 + slab, self.n_out))
                 o = np.matmul(ltm[rows], blk[:, :w], out=out[:rows.stop - r0, :w])
                 if l0 is not None:
-                    o += l0[rows, None]
+                    add_row_offsets(o, l0[rows])
                 self._reduce(o, m, run, hist, rows, tb)
             run.commit(tb)
             if parts is not None:
@@ -702,7 +702,7 @@ class CaseExtrema:
             n_rows = rows.stop - r0
             ps = np.matmul(ltms.ltm_f[rows], fb, out=ps_out[:n_rows, :w])
             if ltms.l0 is not None:
-                ps += ltms.l0[rows, None]
+                add_row_offsets(ps, ltms.l0[rows])
             dyn = np.matmul(ltms.ltm_q[rows], ab, out=dyn_out[:n_rows, :w])
             self._reduce(ps, m, run_ps, h_ps, rows, tb)
             self._reduce(dyn, m, run_dyn, h_dyn, rows, tb)
@@ -735,6 +735,43 @@ class CaseExtrema:
             return None
         parts = self._hist[key]
         return np.concatenate(parts, axis=1) if parts else np.empty((self._items.size, 0))
+
+
+def add_row_offsets(x: np.ndarray, l0: np.ndarray) -> None:
+    """``x[r, :] += l0[r]`` in place, one compiled pass: the element additions of numpy's
+    ``x += l0[:, None]`` (one IEEE addition per value: the same bits), without its
+    buffered broadcast over a strided view (3x slower on the hot loop's slabs)."""
+    if x.ndim != 2 or l0.shape != (x.shape[0],):
+        raise InputError("l0", f"one offset per row of x ({x.shape[0]},)", l0.shape)
+    _add_row_offsets(x, l0)
+
+
+@numba.njit(cache=True, nogil=True)
+def _add_row_offsets(x, l0):  # pragma: no cover - compiled
+    for r in range(x.shape[0]):
+        c = l0[r]
+        row = x[r]
+        for k in range(row.shape[0]):
+            row[k] = row[k] + c
+
+
+def add_outer(x: np.ndarray, r: np.ndarray, h: np.ndarray) -> None:
+    """``x += r[:, None] * h[None, :]`` in place, one compiled pass: numpy's rounded
+    product, then its rounded sum (no FMA: the same bits), without the temporary and the
+    buffered broadcast."""
+    if x.ndim != 2 or r.shape != (x.shape[0],) or h.shape != (x.shape[1],):
+        raise InputError("add_outer", f"r of shape ({x.shape[0]},) and h of shape "
+                         f"({x.shape[1]},)", (r.shape, h.shape))
+    _add_outer(x, r, h)
+
+
+@numba.njit(cache=True, nogil=True)
+def _add_outer(x, r, h):  # pragma: no cover - compiled
+    for i in range(x.shape[0]):
+        c = r[i]
+        row = x[i]
+        for k in range(row.shape[0]):
+            row[k] = row[k] + c * h[k]
 
 
 def fill_mode_acceleration(dst, f, v, a, two_zeta_omega, d=None, rigid_cols=None) -> None:

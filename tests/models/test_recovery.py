@@ -411,6 +411,47 @@ def test_fill_mode_acceleration_has_the_bits_of_numpy(rigid):
     np.testing.assert_array_equal(got, want)
 
 
+def test_add_row_offsets_has_the_bits_of_numpy():
+    """The compiled ``x += l0[:, None]`` of the hot loop on a strided view (a slab of the
+    block buffer), with signed zeros, subnormals, infinities and NaN among the values."""
+    rng = np.random.default_rng(12)
+    buf = rng.standard_normal((300, 1024)) * 10.0 ** rng.integers(-300, 300, (300, 1024))
+    buf[0, :4] = [0.0, -0.0, np.inf, np.nan]
+    buf[1, :3] = [5e-324, -5e-324, 1e308]
+    l0 = np.concatenate([[-0.0, 0.0, 1e308], rng.standard_normal(297)])
+    before = buf.copy()
+    x, want = buf[:290, :832], buf[:290, :832].copy()
+    want += l0[:290, None]
+    rc.add_row_offsets(x, l0[:290])
+    np.testing.assert_array_equal(x, want)
+    assert np.array_equal(np.signbit(x), np.signbit(want))
+    np.testing.assert_array_equal(buf[:, 832:], before[:, 832:])  # the rest untouched
+    np.testing.assert_array_equal(buf[290:], before[290:])
+    with pytest.raises(rc.InputError, match="l0"):
+        rc.add_row_offsets(x, l0)
+
+
+def test_add_outer_has_the_bits_of_numpy():
+    """The compiled ``x += r[:, None] * h[None, :]`` of the liftoff holddown force: a
+    rounded product then a rounded sum, no FMA (values chosen so that a fused
+    multiply-add would round differently), on a strided view."""
+    rng = np.random.default_rng(13)
+    buf = rng.standard_normal((50, 3501))
+    r, h = rng.standard_normal(48), rng.standard_normal(2600) * 1e3
+    r[0], h[0] = 1.0 + 2.0**-30, 1.0 - 2.0**-30  # fma(r, h, -1) != r*h - 1
+    buf[0, 901] = -1.0
+    before = buf.copy()
+    x = buf[:48, 901:]
+    want = x + r[:, None] * h[None, :]
+    rc.add_outer(x, r, h)
+    np.testing.assert_array_equal(x, want)
+    assert x[0, 0] == 0.0  # the product rounds to 1 first; a fused one gives -2^-60
+    np.testing.assert_array_equal(buf[:, :901], before[:, :901])
+    np.testing.assert_array_equal(buf[48:], before[48:])
+    with pytest.raises(rc.InputError, match="add_outer"):
+        rc.add_outer(x, r[:3], h)
+
+
 def test_case_extrema_parts_equal_load_recovery_bitwise():
     rng = np.random.default_rng(6)
     n_out, n_f, n_m, n = 5, 3, 4, 2500
