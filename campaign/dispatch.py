@@ -280,6 +280,13 @@ def _seconds(timeout) -> float:
     return float(parse_timedelta(timeout, default="seconds"))
 
 
+_QUIET_INTERVALS = {"distributed.admin.tick.interval": "1s",
+                    "distributed.worker.memory.monitor-interval": "500ms",
+                    "distributed.admin.system-monitor.interval": "2s"}
+"""Dask's periodic callbacks, slowed from their defaults (20 ms, 100 ms, 500 ms) for the
+campaign's clusters: their cost is the batches' on a machine with few cores."""
+
+
 @dataclass
 class Dispatcher:
     """Runs batches and hands each finished one to ``on_result`` as it completes.
@@ -396,6 +403,12 @@ class Dispatcher:
                               # the batch's thread: 7-12 % of a local worker's time on
                               # the default campaign (alternated runs); nothing reads it
                               "distributed.worker.profile.enabled": False,
+                              # the event-loop watchdog (20 ms), the memory monitor
+                              # (100 ms) and the system monitor (500 ms) of the client,
+                              # scheduler, nannies and workers took 12 % of a core on an
+                              # idle 2-worker cluster (2 % with these); the watchdog still
+                              # warns of a loop blocked for 3 s, the memory limits still act
+                              **_QUIET_INTERVALS,
                               "distributed.nanny.pre-spawn-environ": worker_environ()}):
             if self.scheduler:
                 self.connect()
