@@ -1324,15 +1324,11 @@ def _interfaces_section(doc, data: CampaignData, summary):
             "No interface items recorded (items.parquet has no interface column, or no "
             "item names an interface): the governing tables below rank all items.", "note"))
         return
-    p, c = _pc(data)
     sec.blocks.append(Para(
-        f"Design value: the P = {p} / C = {c} bound of the per-case extremes of each side "
-        "(load sign; compression negative), from the design rule: the distribution-free "
-        "order-statistic bound where N allows it, else the calibrated fitted rule, below "
-        "that N a documented small-N fallback, and the observed extreme where the rule "
-        "gives a less extreme value (Basis and Method columns say which applied). "
-        "Observed extreme: the largest (max side) or smallest (min side) per-case extreme "
-        "with its case and time. Units in the Unit column; load factors in g."))
+        "Each side is a load sign (compression negative); the Basis and Method columns "
+        "say which part of the design rule above gave each row. Observed extreme: the "
+        "largest (max side) or smallest (min side) per-case extreme, with its case and "
+        "time. Units in the Unit column; load factors in g."))
     for name in names:
         rows, flagged = interface_table_rows(summary, name)
         if not rows:
