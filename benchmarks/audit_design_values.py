@@ -58,6 +58,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     bad = False
     for d in args.dirs:
+        if not (d / "statistics.parquet").is_file():
+            print(f"## {d}: no statistics.parquet (run `mcloads stats {d}` first)")
+            bad = True
+            continue
         st = pd.read_parquet(d / "statistics.parquet")
         a = audit(st)
         n = int(np.nanmax(st["n"].to_numpy(float))) if len(st) else 0
