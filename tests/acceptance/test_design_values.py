@@ -37,3 +37,38 @@ def test_governing_list_opens_with_the_interfaces_design_loads(default_campaign_
         r = by_item.loc[name]
         assert f"{r[f'design_{side}']:.4g}" in ln and f"case {int(r[f'{side}_case'])}" in ln
         assert f"t = {r[f't_{side}']:.4g} s" in ln and r[f"design_basis_{side}"] in ln
+
+
+def test_vehicle_coverage_benchmark_runs_on_a_campaign(default_campaign_dir, capsys):
+    """benchmarks/bench_vehicle_coverage.py (the coverage of the rule on the vehicle's own
+    loads, docs/statistics.md) on the session campaign: 4 windows of 16 cases, each a
+    campaign's design value from the same rule as statistics.parquet."""
+    import json
+    import sys
+    from pathlib import Path
+
+    import numpy as np
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    try:
+        import bench_vehicle_coverage as bvc
+    finally:
+        sys.path.pop(0)
+    from mcloads.campaign.statistics.design import design_values
+    from mcloads.campaign.store import CampaignStore
+
+    assert bvc.main([str(default_campaign_dir), "--n", "16",
+                     "--items", "P_21-22_at21:min", "M_21-22_at21:res:max"]) == 0
+    rows = [json.loads(ln) for ln in capsys.readouterr().out.splitlines()]
+    assert rows[0]["measurement"] == "reference" and rows[0]["cases"] == DEFAULT_CASES
+    cov = {(r["item"], r["side"]): r for r in rows[1:]}
+    assert set(cov) == {("P_21-22_at21", "min"), ("M_21-22_at21:res", "max")}
+    # the same numbers by hand: the windows' design values against the empirical quantile
+    _, names, arr, _ = CampaignStore(default_campaign_dir).extrema_arrays()
+    x = arr["min"][:, list(names).index("P_21-22_at21")]
+    q = -np.quantile(-x, bvc.P)
+    d = design_values(x.reshape(4, 16).T, "min").value
+    r = cov[("P_21-22_at21", "min")]
+    assert r["windows"] == 4 and r["reference"] == round(q, 6)
+    assert r["coverage_pct"] == round(100 * float(np.mean(d <= q)), 1)
+    assert r["basis"] == {"small-n": 4} or set(r["basis"]) <= {"small-n", "observed-extreme"}

@@ -1,0 +1,108 @@
+"""Coverage of the design rule on the vehicle's own loads: disjoint windows of a long campaign.
+
+``bench_coverage.py`` measures the rule on named populations; this script measures it on
+the per-case extremes the product actually produces. A long campaign (e.g. 10,000 cases)
+is the reference: its empirical P quantile of each item and side stands in for the true
+one. Its cases are cut, in case-id order, into disjoint windows of n cases; each window is
+a campaign of n cases, and its design value (``design.design_values``, the product rule)
+either covers the reference quantile or not. Per item, side and n it prints
+
+* coverage [%]: windows whose design value is at least as extreme as the reference
+  quantile (the rule promises the confidence C = 90 % for P = 99.865 %);
+* the same against the two ends of a 90 % bootstrap interval of the reference quantile
+  (``cov_lo`` / ``cov_hi``: how much the answer depends on the reference's own error);
+* median cost (design - reference) / sd of the reference sample [-];
+* the share of the reference's tail cases (beyond its P quantile) that recontact the
+  launcher (fall back, S66 4.3), when the campaign records recontacts;
+* the design bases of the windows.
+
+Usage (the numbers in docs/statistics.md, *Coverage on the default vehicle*)::
+
+    mcloads run --cases 10000 --out /tmp/c10k --no-report
+    python benchmarks/bench_vehicle_coverage.py /tmp/c10k --n 100 200 300 500
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from mcloads.campaign.statistics.campaign_stats import recontact_cases
+from mcloads.campaign.statistics.design import design_values
+from mcloads.campaign.store import CampaignStore
+
+P = 0.99865
+#: the interface loads a review asks for first, with the sides that carry their design load
+DEFAULT_ITEMS = ("P_21-22_at21:min", "P_21-22_at21:max", "PEQ_21-22_at21:comp:min",
+                 "M_21-22_at21:res:max", "V_21-22_at21:res:max", "N_21:max",
+                 "P_12-13_at12:min", "PEQ_12-13_at12:comp:min", "M_12-13_at12:res:max",
+                 "N_12:max")
+
+
+def reference_quantile(x, side, p=P, n_boot=400, seed=0):
+    """Empirical P quantile of the reference sample in load sign, with a 90 % percentile
+    bootstrap interval (lo = less extreme end)."""
+    sg = 1.0 if side == "max" else -1.0
+    u = sg * x
+    q = float(np.quantile(u, p))
+    rng = np.random.default_rng(seed)
+    qb = np.quantile(u[rng.integers(0, u.size, (n_boot, u.size))], p, axis=1)
+    lo, hi = np.quantile(qb, [0.05, 0.95])
+    return sg * q, sg * lo, sg * hi
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("campaign", type=Path, help="a long campaign directory (its extrema)")
+    ap.add_argument("--n", type=int, nargs="+", default=[100, 200, 300, 500])
+    ap.add_argument("--items", nargs="+", default=list(DEFAULT_ITEMS),
+                    help="ITEM:SIDE (side max or min)")
+    args = ap.parse_args(argv)
+    store = CampaignStore(args.campaign)
+    case_ids, names, arr, _ = store.extrema_arrays()
+    names = list(names)
+    if not len(case_ids):
+        sys.exit(f"{args.campaign}: no completed batches")
+    back = None
+    counts = recontact_cases(store.read_events())
+    if counts is not None:
+        back = np.array([counts.get(int(c), 0.0) > 0 for c in case_ids])
+    n_ref = len(case_ids)
+    print(json.dumps({"measurement": "reference", "campaign": str(args.campaign),
+                      "cases": n_ref, "p": P, "confidence": 0.9,
+                      "recontact_share": None if back is None else round(float(back.mean()), 4)}))
+    for spec in args.items:
+        item, side = spec.rsplit(":", 1)
+        if item not in names or side not in ("max", "min"):
+            sys.exit(f"--items {spec}: expected ITEM:max or ITEM:min with ITEM in the campaign")
+        x = arr[side][:, names.index(item)]
+        sg = 1.0 if side == "max" else -1.0
+        q, lo, hi = reference_quantile(x, side)
+        tail = sg * x >= sg * q
+        share = None if back is None else round(float(back[tail].mean()), 3)
+        sd = float(np.std(x))
+        for n in args.n:
+            k = n_ref // n
+            if k < 2:
+                continue
+            r = design_values(x[:k * n].reshape(k, n).T, side)
+            v = sg * r.value
+            print(json.dumps({
+                "measurement": "window_coverage", "item": item, "side": side, "n": n,
+                "windows": k, "reference": round(q, 6),
+                "coverage_pct": round(100 * float(np.mean(v >= sg * q)), 1),
+                "cov_lo_pct": round(100 * float(np.mean(v >= sg * lo)), 1),
+                "cov_hi_pct": round(100 * float(np.mean(v >= sg * hi)), 1),
+                "median_cost_sd": round(float(np.median((v - sg * q) / sd)), 2),
+                "tail_recontact_share": share,
+                "basis": dict(Counter(str(b) for b in r.basis))}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
