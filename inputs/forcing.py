@@ -621,7 +621,9 @@ def _parse_release(table, where, system, problems, model_nodes, vehicle=None):
     _release_keys(table, w, problems)
     launcher = vehicle.info.launcher_node if vehicle is not None else None
     node = table.get("node", launcher)
-    if node is None:
+    if node is None and vehicle is None and model_nodes is None:
+        node = ""  # the vehicle could not be read (its own error): nothing to take it from
+    elif node is None:
         problems.add(f"{w} node", "a node name (the vehicle names no launcher node)", None,
                      detail="missing key")
         node = ""

@@ -625,6 +625,51 @@ def _check_connected(st: _Stick, p: Problems) -> None:
         path, line = st.node_lines[node]
         p.add(f"{path} line {line}", f"a node with mass connected by an element of the {' and '.join(axes)} "
               f"model{'s' if len(axes) > 1 else ''}", node, detail="unconnected mass")
+    for axis in AXES:  # a group of nodes joined to the rest by no element: a mechanism
+        elements = getattr(st, axis)
+        if elements is None:
+            continue
+        for group in _floating_groups(st, axis, elements, set(lacking)):
+            path, line = st.node_lines[group[0]]
+            shown = ", ".join(group[:8]) + (f", ... ({len(group)} nodes)" if len(group) > 8 else "")
+            p.add(f"{path} line {line}", f"every node with mass of the {axis} model joined to the "
+                  "rest of the structure by its elements", f"nodes {shown}",
+                  detail="no element joins them to the rest: a free mechanism")
+
+
+def _floating_groups(st: _Stick, axis: str, elements, skip: set) -> list:
+    """Groups of nodes (lists of node names, file order) that carry mass, hold no grounded
+    node and are joined by no element of the axis to the component of the heaviest mass:
+    each would be a zero-frequency mechanism of the axis model."""
+    host = st.merge if axis == "longitudinal" else {}
+    ids = [n.id for n in st.axis_nodes(axis)]
+    parent = {n: n for n in ids}
+
+    def find(n):
+        n = host.get(n, n)
+        while parent.setdefault(n, n) != n:
+            parent[n] = parent[parent[n]]
+            n = parent[n]
+        return n
+
+    for e in (*elements[0], *elements[1]):
+        a, b = find(e.n1), find(e.n2)
+        if a != b:
+            parent[a] = b
+    groups: dict = {}
+    for n in ids:
+        groups.setdefault(find(n), []).append(n)
+
+    def mass(g):
+        return sum(st.masses.get(n, 0.0) + (st.inertias.get(n, 0.0) if axis == "lateral" else 0.0)
+                   for n in g)
+
+    heavy = [g for g in groups.values() if mass(g) > 0 and not set(g) <= skip]
+    if len(heavy) < 2:
+        return []
+    main = max(heavy, key=mass)
+    grounded = set(st.grounded)
+    return [g for g in heavy if g is not main and not grounded & set(g)]
 
 
 def _read_stick(table: dict, where: str, files: _Files, system, p: Problems) -> _Stick:

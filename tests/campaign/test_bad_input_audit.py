@@ -387,6 +387,23 @@ def test_bad_vehicle_file_is_its_own_errors_not_a_cascade(capsys, tmp_path):
     assert "v/nodes.csv line 6 weight" in err and "'heavy'" in err
 
 
+def test_bad_vehicle_file_under_its_own_campaign_is_one_error(capsys, tmp_path):
+    # the vehicle-beam folder's own liftoff.toml takes the release node from the vehicle's
+    # launcher role: an unreadable vehicle must not add "the vehicle names no launcher node"
+    from mcloads.campaign.cli import main
+    from mcloads.campaign.config import example_folder_files
+
+    for rel, data in example_folder_files("vehicle-beam").items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_bytes(data)
+    vt = tmp_path / "vehicle.toml"
+    vt.write_text(vt.read_text().replace("format = 1", "format = 1\nbogus = 2", 1))
+    assert main(["validate", str(tmp_path / "liftoff.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert "vehicle.toml: bogus: expected one of the keys" in err and "launcher" not in err
+
+
 # ---- 9. thrust libraries -------------------------------------------------------------------
 def test_library_errors_name_the_full_path(tmp_path):
     from mcloads.inputs.thrust import load_library

@@ -250,6 +250,11 @@ BAD = {
     "blank cell": ({"nodes_csv": (f"1,0.0,{M1}", f"1,,{M1}")}, r"nodes\.csv line 2 station.*blank"),
     "unconnected mass": ({"nodes_csv": (NODES, NODES + "9,1.0,5.0,,loose\n")},
                          r"nodes\.csv line 5: expected a node with mass connected"),
+    "floating group": ({"nodes_csv": (NODES, NODES + f"3,{3 * A},5.0,,loose\n4,{4 * A},5.0,,loose\n"),
+                        "axial_csv": (AXIAL, AXIAL + f"bar,3,4,{EA},{EA},\n"),
+                        "lateral_csv": (LATERAL, LATERAL + f"beam,3,4,{EI},{EI},,,\n")},
+                       r"nodes\.csv line 5: expected every node with mass of the lateral model joined "
+                       r"to the rest.*'nodes 3, 4'.*free mechanism", 2),  # one line per axis
     "weights node": ({"flight_weights_csv": ("\n1,", "\n7,")}, r"flight_weights\.csv line 2 node.*'7'"),
     "launcher ground not grounded": ({"vehicle_toml": ('ground = "G"', 'ground = "1"')},
                                      r"\[roles\.launcher\] ground.*grounded"),
