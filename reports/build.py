@@ -1885,9 +1885,10 @@ def _drop_back_section(doc, data: CampaignData, summary):
     n_of = ({sub: int(g["n"].iloc[0]) for sub, g in data.dropback.groupby("subset")}
             if cond is not None else {})
     rows = []
+    m_tail = max(3, int(np.ceil(TAIL_SHARE_FRACTION * n_all)))
     for r in s.itertuples():
         side = getattr(r, "side", "max")
-        e = ext[ext["item"] == r.item]
+        e = ext[ext["item"] == r.item].sort_values("case_id", kind="stable")
         col = e[side].to_numpy(float)
         pick = np.nanmax if side == "max" else np.nanmin
         vals = []
@@ -1895,28 +1896,70 @@ def _drop_back_section(doc, data: CampaignData, summary):
             vals.append(num(pick(col[mask])) if mask.any() else "—")
         k = int(np.nanargmax(col) if side == "max" else np.nanargmin(col))
         gov = int(e["case_id"].iloc[k])
-        row = [r.item, _short_label(str(getattr(r, "label", "") or "")), unit_label(str(r.unit)), side,
-               *vals, f"{gov}{' (drop-back)' if gov in back else ''}"]
+        share = tail_share(col, e["back"].to_numpy(), side, m_tail)
+        row = [r.item, f'{_short_label(str(getattr(r, "label", "") or ""))} {unit_label(str(r.unit))}', side,
+               *vals, f"{gov}{' (drop-back)' if gov in back else ''}",
+               f"{100 * share:.0f} %" if np.isfinite(share) else "—"]
         if cond is not None:
             row += [design(r.item, side, sub) for sub in ("all", "no_recontact", "recontact")]
         rows.append(row)
     pc = _pc(data)
-    cols = ["Item", "Label", "Unit", "Side", "All cases", "No recontact", "Recontact",
-            "Governing case"]
-    align, widths = ["l", "l", "l", "l", "r", "r", "r", "l"], [2.0, 3.4, 0.7, 0.5, 1.0, 1.0, 1.0, 1.2]
+    cols = ["Item", "Label [unit]", "Side", "All cases", "No recontact", "Recontact",
+            "Governing case", "Drop-back in tail"]
+    align = ["l", "l", "l", "r", "r", "r", "l", "r"]
+    widths = [2.0, 3.4, 0.55, 1.0, 1.05, 1.05, 1.2, 0.9]
     if cond is not None:
         cols += [f"Design, all (n = {integer(n_of.get('all'))})",
                  f"Design, no recontact (n = {integer(n_of.get('no_recontact'))})",
                  f"Design, recontact (n = {integer(n_of.get('recontact'))})"]
         align += ["r", "r", "r"]
-        widths = [1.7, 2.6, 0.6, 0.4, 0.9, 0.9, 0.9, 1.0, 1.1, 1.1, 1.1]
+        widths = [1.5, 2.5, 0.55, 0.85, 0.95, 0.95, 1.0, 0.8, 1.05, 1.05, 1.05]
     doc.table(sec, "Interface loads over all cases, without and with recontact: observed "
-                   "extremes of the per-case extremes (governing side) and, where the "
+                   "extremes of the per-case extremes (governing side); drop-back in tail: the "
+                   f"share of the side's {integer(m_tail)} most extreme cases ({100 * TAIL_SHARE_FRACTION:g} "
+                   "% of the cases, at least 3) that fall back; and, where the "
                    f"statistics wrote dropback.parquet, the P{pc[0]}/{pc[1]} design value of "
                    "the same rule over each subset (n: its case count; a conditional value: "
-                   "the recontact subset is a small sample); values in the unit of the Unit "
-                   "column.",
+                   "the recontact subset is a small sample); values in the unit in brackets after "
+                   "the label.",
               cols, rows, align, widths=widths)
+    n_os = order_statistic_cases(float(pc[0]), float(pc[1]))
+    if n_all < n_os:
+        sec.blocks.append(Para(
+            f"{integer(n_all)} cases is below the {integer(n_os)} of the distribution-free "
+            f"P{pc[0]}/{pc[1]} bound, so the design values above are model-based (basis "
+            "fitted or small-n), fitted to every case. Where the drop-back cases make the "
+            "tail of a load, the tail is a sub-population such a fit does not represent: on "
+            "the embedded default vehicle, the sides whose most extreme cases of a "
+            "10,000-case campaign were all drop-back cases (both interfaces' axial "
+            "compression, the axial load factors) were covered by the rule in 70-95 % of "
+            f"100- to 500-case campaigns instead of the stated {100 * float(pc[1]):g} % "
+            "(docs/statistics.md, 'Coverage on the default vehicle'); the drop-back share "
+            "column above is this campaign's own indication (noisy: a few cases). For "
+            f"sign-off, run at least {integer(n_os)} cases.", "warn"))
+
+
+TAIL_SHARE_FRACTION = 0.02
+"""The drop-back table's tail: the 2 % most extreme cases of a side (at least 3)."""
+
+
+def tail_share(values, back, side: str, m: int) -> float:
+    """Share of the ``m`` most extreme of ``values`` (per-case extremes of one side, case-id
+    order; NaN = missing) whose case is flagged in ``back``; ties go to the lower case id.
+    NaN when no value is finite."""
+    v = np.asarray(values, float)
+    ok = np.isfinite(v)
+    if not ok.any():
+        return float("nan")
+    u = np.where(ok, v if side == "max" else -v, -np.inf)
+    top = np.argsort(-u, kind="stable")[:min(m, int(ok.sum()))]
+    return float(np.mean(np.asarray(back, bool)[top]))
+
+
+def order_statistic_cases(p: float, confidence: float) -> int:
+    """The smallest N whose sample maximum is a P/C upper bound: 1 - p^N >= confidence (the
+    campaign's ``tolerance.min_cases_for_max``; 1,705 at P99.865/90)."""
+    return int(np.ceil(np.log1p(-confidence) / np.log(p) - 1e-9))
 
 
 WORST_SETTINGS_ROWS = 8

@@ -55,3 +55,47 @@ def test_drop_back_design_values_per_subset(default_campaign_dir, fresh_copy):
         r = drop[(drop["item"] == "M_21-22_at21:res") & (drop["side"] == "max")
                  & (drop["subset"] == subset)].iloc[0]
         assert num(r["design"]) in row, (subset, row)
+
+
+def test_tail_share_counts_the_most_extreme_cases_ties_to_the_lower_case_id():
+    from mcloads.reports.build import tail_share
+
+    v = np.array([1.0, 5.0, np.nan, 5.0, 3.0, -2.0])
+    back = np.array([0, 0, 1, 1, 1, 1], bool)
+    # max side: 5.0 (case 1, first of the tie), 5.0 (case 3), 3.0 (case 4)
+    assert tail_share(v, back, "max", 3) == 2 / 3
+    assert tail_share(v, back, "max", 1) == 0.0  # the tie goes to case 1 (no drop-back)
+    assert tail_share(v, back, "min", 2) == 0.5  # -2.0 (case 5), 1.0 (case 0); NaN never
+    assert tail_share(v, back, "max", 99) == 3 / 5  # at most the finite values
+    assert np.isnan(tail_share(np.full(3, np.nan), back[:3], "max", 2))
+
+
+def test_order_statistic_cases_is_the_campaigns_rule():
+    from mcloads.campaign.statistics.tolerance import min_cases_for_max
+    from mcloads.reports.build import order_statistic_cases
+
+    for p, c in ((0.99865, 0.9), (0.99, 0.95), (0.999, 0.5), (0.9, 0.9), (0.97725, 0.5)):
+        assert order_statistic_cases(p, c) == min_cases_for_max(p, c), (p, c)
+    assert order_statistic_cases(0.99865, 0.9) == 1705
+
+
+def test_drop_back_tail_share_and_the_model_based_caveat(default_campaign_dir, fresh_copy):
+    """The share of each side's most extreme cases that fall back (3 of 64 cases here), from
+    the extrema independently, and at 64 < 1,705 cases the caveat on model-based values."""
+    d = fresh_copy(default_campaign_dir, "tail")
+    text = page_text(build_report(d, pdf=False, figures=False)["html"])
+    sec = text[text.index("Drop-back: cases that fall back onto the launcher"):]
+    if "No case of the 64" in sec[:200]:
+        return
+    ev = pd.concat([pd.read_parquet(p) for p in sorted((d / "events").glob("part-*.parquet"))])
+    rc = ev[ev["event"] == "recontacts"].set_index("case_id")["time"]
+    back = set(rc.index[rc > 0])
+    ext = pd.concat([pd.read_parquet(p) for p in sorted((d / "extrema").glob("part-*.parquet"))])
+    e = ext[ext["item"] == "P_21-22_at21"].sort_values("case_id")
+    top = e.sort_values(["min", "case_id"], kind="stable").head(3)  # the min side: compression
+    share = np.mean(top["case_id"].isin(back))
+    assert "Drop-back in tail" in sec and "the share of the side's 3 most extreme cases" in sec
+    row = sec[sec.index("P_21-22_at21 Atlas/Centaur Sta 412 axial force"):][:400]
+    assert f" {100 * share:.0f} % " in row, (share, row)
+    assert "64 cases is below the 1,705 of the distribution-free P0.99865/0.9 bound" in sec
+    assert "For sign-off, run at least 1,705 cases." in sec
