@@ -1306,7 +1306,22 @@ def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
              + ("; the event's own load combination is compared with these values in "
                 "Section 'Load combination (T96 App. A)'." if data.combination is not None
                 else "."))
+    n_os = order_statistic_cases(float(p), float(c))
+    if 0 < done < n_os and not data.smoke:
+        third += (f" {integer(done)} cases is below the {integer(n_os)} of the "
+                  "distribution-free bound: the design values are model-based (Basis column)"
+                  + ("; where drop-back cases make a load's tail they cover less than stated "
+                     "(Section 'Drop-back')." if _drop_back_cases(data) else "."))
     return [first, second, third]
+
+
+def _drop_back_cases(data: CampaignData) -> set:
+    """Case ids with at least one recontact (events table 'recontacts'; empty without it)."""
+    ev = data.events()
+    if not len(ev) or "recontacts" not in set(ev["event"].astype(str)):
+        return set()
+    rc = ev[ev["event"] == "recontacts"].drop_duplicates("case_id").set_index("case_id")["time"]
+    return set(rc.index[rc.to_numpy(float) > 0].astype(int))
 
 
 def _interfaces_section(doc, data: CampaignData, summary):

@@ -98,4 +98,9 @@ def test_drop_back_tail_share_and_the_model_based_caveat(default_campaign_dir, f
     row = sec[sec.index("P_21-22_at21 Atlas/Centaur Sta 412 axial force"):][:400]
     assert f" {100 * share:.0f} % " in row, (share, row)
     assert "64 cases is below the 1,705 of the distribution-free P0.99865/0.9 bound" in sec
+    title = "Drop-back: cases that fall back onto the launcher"
+    head = text[:text.index(title, text.index(title) + 1)]  # before the section (not the TOC)
+    assert ("64 cases is below the 1,705 of the distribution-free bound: the design values "
+            "are model-based (Basis column); where drop-back cases make a load's tail they "
+            "cover less than stated (Section 'Drop-back').") in head  # Section 1's lines
     assert "For sign-off, run at least 1,705 cases." in sec
