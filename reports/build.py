@@ -1315,13 +1315,19 @@ def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
     return [first, second, third]
 
 
-def _drop_back_cases(data: CampaignData) -> set:
-    """Case ids with at least one recontact (events table 'recontacts'; empty without it)."""
-    ev = data.events()
+def _recontact_counts(data: CampaignData, ev: pd.DataFrame | None = None) -> pd.Series | None:
+    """Recontacts per case id (the events table's 'recontacts' rows; ``ev``: that table
+    when already read), or None when the event records no such row."""
+    ev = data.events() if ev is None else ev
     if not len(ev) or "recontacts" not in set(ev["event"].astype(str)):
-        return set()
-    rc = ev[ev["event"] == "recontacts"].drop_duplicates("case_id").set_index("case_id")["time"]
-    return set(rc.index[rc.to_numpy(float) > 0].astype(int))
+        return None
+    return ev[ev["event"] == "recontacts"].drop_duplicates("case_id").set_index("case_id")["time"]
+
+
+def _drop_back_cases(data: CampaignData) -> set:
+    """Case ids with at least one recontact (empty without a 'recontacts' event row)."""
+    rc = _recontact_counts(data)
+    return set() if rc is None else set(rc.index[rc.to_numpy(float) > 0].astype(int))
 
 
 def _interfaces_section(doc, data: CampaignData, summary):
@@ -1844,9 +1850,9 @@ def _drop_back_section(doc, data: CampaignData, summary):
     """Cases that fall back onto the launcher (``recontacts`` > 0 in the events table):
     how many, and the interface loads over all cases, without and with recontact."""
     ev = data.events()
-    if not len(ev) or "recontacts" not in set(ev["event"].astype(str)):
+    rc = _recontact_counts(data, ev)
+    if rc is None:
         return
-    rc = ev[ev["event"] == "recontacts"].drop_duplicates("case_id").set_index("case_id")["time"]
     back = set(rc.index[rc.to_numpy(float) > 0].astype(int))
     n_all = int(rc.size)
     sec = doc.section("drop-back", "Drop-back: cases that fall back onto the launcher")
