@@ -16,10 +16,17 @@ either covers the reference quantile or not. Per item, side and n it prints
   launcher (fall back, S66 4.3), when the campaign records recontacts;
 * the design bases of the windows.
 
+``--all``: every distinct item instead (columns with zero range or an exact copy of an
+earlier column left out), both sides, one window size: the distribution of the coverage
+over the item-sides, the share below 50 / 70 / 80 / 85 %, the share of windows per design
+basis among the poorly covered ones, and the worst item-sides (a few minutes at
+n = 300 for 10,000 cases x 1,143 items: every window's GEV fits).
+
 Usage (the numbers in docs/statistics.md, *Coverage on the default vehicle*)::
 
     mcloads run --cases 10000 --out /tmp/c10k --no-report
     python benchmarks/bench_vehicle_coverage.py /tmp/c10k --n 100 200 300 500
+    python benchmarks/bench_vehicle_coverage.py /tmp/c10k --all --n 300
 """
 
 from __future__ import annotations
@@ -62,6 +69,8 @@ def main(argv=None):
     ap.add_argument("--n", type=int, nargs="+", default=[100, 200, 300, 500])
     ap.add_argument("--items", nargs="+", default=list(DEFAULT_ITEMS),
                     help="ITEM:SIDE (side max or min)")
+    ap.add_argument("--all", action="store_true",
+                    help="every distinct item, both sides, at the first --n (a summary)")
     args = ap.parse_args(argv)
     store = CampaignStore(args.campaign)
     case_ids, names, arr, _ = store.extrema_arrays()
@@ -76,6 +85,8 @@ def main(argv=None):
     print(json.dumps({"measurement": "reference", "campaign": str(args.campaign),
                       "cases": n_ref, "p": P, "confidence": 0.9,
                       "recontact_share": None if back is None else round(float(back.mean()), 4)}))
+    if args.all:
+        return all_items(names, arr, args.n[0])
     for spec in args.items:
         item, side = spec.rsplit(":", 1)
         if item not in names or side not in ("max", "min"):
@@ -101,6 +112,55 @@ def main(argv=None):
                 "median_cost_sd": round(float(np.median((v - sg * q) / sd)), 2),
                 "tail_recontact_share": share,
                 "basis": dict(Counter(str(b) for b in r.basis))}))
+    return 0
+
+
+def distinct_columns(x):
+    """Indices of the columns of x with a non-zero range that are not an exact copy of an
+    earlier column (the same series under two names)."""
+    seen, keep = set(), []
+    for j in range(x.shape[1]):
+        col = x[:, j]
+        if not np.nanmax(col) > np.nanmin(col):
+            continue
+        key = col.tobytes()
+        if key not in seen:
+            seen.add(key)
+            keep.append(j)
+    return keep
+
+
+def all_items(names, arr, n):
+    """The ``--all`` summary: coverage of every distinct item-side at window size n."""
+    n_ref = arr["max"].shape[0]
+    k = n_ref // n
+    if k < 2:
+        sys.exit(f"--all --n {n}: fewer than 2 windows of {n} in {n_ref} cases")
+    cov, where, bases = [], [], []
+    for side in ("max", "min"):
+        x = arr[side]
+        cols = distinct_columns(x)
+        sg = 1.0 if side == "max" else -1.0
+        q = sg * np.quantile(sg * x[:, cols], P, axis=0)
+        w = x[:k * n, cols].reshape(k, n, len(cols)).transpose(1, 0, 2).reshape(n, -1)
+        r = design_values(w, side)
+        v = (sg * r.value).reshape(k, len(cols))
+        cov.append((v >= sg * q[None, :]).mean(axis=0))
+        where += [(names[j], side) for j in cols]
+        bases.append(np.asarray(r.basis, dtype=object).reshape(k, len(cols)))
+    cov = np.concatenate(cov)
+    basis = np.concatenate(bases, axis=1)
+    poor = cov < 0.5
+    print(json.dumps({
+        "measurement": "all_items_coverage", "n": n, "windows": k, "item_sides": int(cov.size),
+        "coverage_pct_quantiles": {f"p{a}": round(100 * float(np.percentile(cov, a)), 1)
+                                   for a in (5, 10, 25, 50)},
+        "share_below_pct": {str(t): round(100 * float(np.mean(cov < t / 100)), 1)
+                            for t in (50, 70, 80, 85)},
+        "bases_of_poor_windows": dict(Counter(str(b) for b in basis[:, poor].ravel())),
+        "worst": [{"item": where[i][0], "side": where[i][1],
+                   "coverage_pct": round(100 * float(cov[i]), 1)}
+                  for i in np.argsort(cov, kind="stable")[:10]]}))
     return 0
 
 

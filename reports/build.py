@@ -1312,6 +1312,14 @@ def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
                   "distribution-free bound: the design values are model-based (Basis column)"
                   + ("; where drop-back cases make a load's tail they cover less than stated "
                      "(Section 'Drop-back')." if _drop_back_cases(data) else "."))
+        n_obs = sum(I.text(r, f"design_basis_{side}") == "observed-extreme"
+                    for _, r in d.iterrows() for side in ("max", "min"))
+        if n_obs:
+            conf = 100 * (1 - float(p) ** done)
+            third += (f" {integer(n_obs)} design value(s) of distinct items are the observed "
+                      f"extreme (basis observed-extreme: the rule's value was less extreme, "
+                      f"e.g. an item with a point mass): as a P{p} bound, the largest of "
+                      f"{integer(done)} cases has a confidence of only 1 - P^N = {conf:.0f} %.")
     return [first, second, third]
 
 

@@ -72,3 +72,26 @@ def test_vehicle_coverage_benchmark_runs_on_a_campaign(default_campaign_dir, cap
     assert r["windows"] == 4 and r["reference"] == round(q, 6)
     assert r["coverage_pct"] == round(100 * float(np.mean(d <= q)), 1)
     assert r["basis"] == {"small-n": 4} or set(r["basis"]) <= {"small-n", "observed-extreme"}
+
+
+def test_vehicle_coverage_benchmark_all_items_mode(default_campaign_dir, capsys):
+    """``--all``: every distinct item-side (zero-range columns and exact copies left out)."""
+    import json
+    import sys
+    from pathlib import Path
+
+    import numpy as np
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    try:
+        import bench_vehicle_coverage as bvc
+    finally:
+        sys.path.pop(0)
+    x = np.array([[1.0, 1.0, 2.0, 5.0], [2.0, 2.0, 2.0, 6.0], [3.0, 3.0, 2.0, 5.0]])
+    assert bvc.distinct_columns(x) == [0, 3]  # column 1 copies 0, column 2 is constant
+    assert bvc.main([str(default_campaign_dir), "--all", "--n", "16"]) == 0
+    out = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert out["measurement"] == "all_items_coverage" and out["windows"] == 4
+    assert 1000 < out["item_sides"] < 2 * 1502  # distinct, both sides
+    shares = [out["share_below_pct"][t] for t in ("50", "70", "80", "85")]
+    assert shares == sorted(shares) and 0 <= shares[0] and shares[-1] <= 100

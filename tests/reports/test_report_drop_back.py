@@ -103,4 +103,11 @@ def test_drop_back_tail_share_and_the_model_based_caveat(default_campaign_dir, f
     assert ("64 cases is below the 1,705 of the distribution-free bound: the design values "
             "are model-based (Basis column); where drop-back cases make a load's tail they "
             "cover less than stated (Section 'Drop-back').") in head  # Section 1's lines
+    # the observed-extreme rows and their confidence as P bounds: 1 - 0.99865^64 = 8 %
+    from mcloads.reports import interfaces as I
+    st = I.distinct(pd.read_parquet(d / "statistics.parquet"))
+    n_obs = int(sum((st[f"design_basis_{s}"] == "observed-extreme").sum() for s in ("max", "min")))
+    assert n_obs > 0
+    assert (f"{n_obs:,} design value(s) of distinct items are the observed extreme" in head
+            and "the largest of 64 cases has a confidence of only 1 - P^N = 8 %." in head), n_obs
     assert "For sign-off, run at least 1,705 cases." in sec
