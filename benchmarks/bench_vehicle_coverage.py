@@ -63,6 +63,19 @@ def reference_quantile(x, side, p=P, n_boot=400, seed=0):
     return sg * q, sg * lo, sg * hi
 
 
+def window_designs(x, n: int, side: str):
+    """Design values of the disjoint case-id windows of n cases of each column of x
+    (cases x items, or one item's cases): (values (windows, items) in upper-tail sign,
+    bases (windows, items)). The windows of all items go through one batched call."""
+    x = np.asarray(x, float).reshape(x.shape[0], -1)
+    k, m = x.shape[0] // n, x.shape[1]
+    w = x[:k * n].reshape(k, n, m).transpose(1, 0, 2).reshape(n, k * m)
+    r = design_values(w, side)
+    sg = 1.0 if side == "max" else -1.0
+    return ((sg * r.value).reshape(k, m),
+            np.asarray(r.basis, dtype=object).reshape(k, m))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("campaign", type=Path, help="a long campaign directory (its extrema)")
@@ -101,8 +114,8 @@ def main(argv=None):
             k = n_ref // n
             if k < 2:
                 continue
-            r = design_values(x[:k * n].reshape(k, n).T, side)
-            v = sg * r.value
+            v, basis = window_designs(x, n, side)
+            v, basis = v[:, 0], basis[:, 0]
             print(json.dumps({
                 "measurement": "window_coverage", "item": item, "side": side, "n": n,
                 "windows": k, "reference": round(q, 6),
@@ -111,7 +124,7 @@ def main(argv=None):
                 "cov_hi_pct": round(100 * float(np.mean(v >= sg * hi)), 1),
                 "median_cost_sd": round(float(np.median((v - sg * q) / sd)), 2),
                 "tail_recontact_share": share,
-                "basis": dict(Counter(str(b) for b in r.basis))}))
+                "basis": dict(Counter(str(b) for b in basis))}))
     return 0
 
 
@@ -142,12 +155,10 @@ def all_items(names, arr, n):
         cols = distinct_columns(x)
         sg = 1.0 if side == "max" else -1.0
         q = sg * np.quantile(sg * x[:, cols], P, axis=0)
-        w = x[:k * n, cols].reshape(k, n, len(cols)).transpose(1, 0, 2).reshape(n, -1)
-        r = design_values(w, side)
-        v = (sg * r.value).reshape(k, len(cols))
+        v, basis = window_designs(x[:, cols], n, side)
         cov.append((v >= sg * q[None, :]).mean(axis=0))
         where += [(names[j], side) for j in cols]
-        bases.append(np.asarray(r.basis, dtype=object).reshape(k, len(cols)))
+        bases.append(basis)
     cov = np.concatenate(cov)
     basis = np.concatenate(bases, axis=1)
     poor = cov < 0.5
