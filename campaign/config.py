@@ -1021,8 +1021,12 @@ def _parse_inputs(raw, source, system, event, vehicle, model_nodes, seed, cases,
         base_dir = Path(source).parent if not source.startswith("<") else Path(".")
     table = {k: raw[k] for k in sections if k in raw}
     # the vehicle's roles (launcher node, engine roles, aero nodes) give input defaults
-    roles = get_vehicle(vehicle) if _vehicle_usable(vehicle) else None
+    usable = _vehicle_usable(vehicle)
+    roles = get_vehicle(vehicle) if usable else None
+    # "vehicle_readable": False when the vehicle file failed (its own errors are reported):
+    # no input error for what its roles would have given
     return parse(table, source, system, model_nodes=nodes, base_dir=base_dir,
                  campaign={"dt": time.dt, "duration": time.duration,
-                           "sampling": sampling, "seed": seed, "n_cases": cases},
+                           "sampling": sampling, "seed": seed, "n_cases": cases,
+                           "vehicle_readable": usable},
                  vehicle=roles)

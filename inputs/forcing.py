@@ -611,7 +611,8 @@ def _parse_engine(name, table, where, system, problems, model_nodes, base_dir, l
                   mis)
 
 
-def _parse_release(table, where, system, problems, model_nodes, vehicle=None):
+def _parse_release(table, where, system, problems, model_nodes, vehicle=None,
+                   vehicle_failed=False):
     w = f"{where}: [release]"
     if not isinstance(table, dict):
         problems.add(w, "a [release] table with method = 'free' | 'instantaneous' | 'controlled'",
@@ -621,7 +622,7 @@ def _parse_release(table, where, system, problems, model_nodes, vehicle=None):
     _release_keys(table, w, problems)
     launcher = vehicle.info.launcher_node if vehicle is not None else None
     node = table.get("node", launcher)
-    if node is None and vehicle is None and model_nodes is None:
+    if node is None and vehicle_failed:
         node = ""  # the vehicle could not be read (its own error): nothing to take it from
     elif node is None:
         problems.add(f"{w} node", "a node name (the vehicle names no launcher node)", None,
@@ -774,6 +775,8 @@ def parse_liftoff_spec(table: dict, where: str, system: UnitSystem, model_nodes=
         ``{"dt", "duration", "sampling", "seed", "n_cases"}`` from the campaign's own
         ``[time]`` and ``[campaign]`` tables. When given, ``[inputs]`` may hold only
         ``gravity`` and ``[[inputs.correlate]]`` groups (no time grid or sampling keys).
+        ``"vehicle_readable": False`` (optional): the campaign's vehicle file failed to
+        read (its errors are reported), so no default its roles give is asked for.
     vehicle : mcloads.models.vehicle.Vehicle, optional
         The campaign's vehicle: its roles give the defaults of ``[release] node`` (the
         launcher node) and of ``[engines.*]`` with ``role = ...``.
@@ -807,7 +810,9 @@ def parse_liftoff_spec(table: dict, where: str, system: UnitSystem, model_nodes=
                           vehicle)
         if e is not None:
             engines.append(e)
-    release = _parse_release(table["release"], where, system, problems, model_nodes, vehicle)
+    release = _parse_release(table["release"], where, system, problems, model_nodes, vehicle,
+                             vehicle_failed=campaign is not None
+                             and campaign.get("vehicle_readable") is False)
     problems.raise_if_any()
     spec = LiftoffSpec(system, dt, duration, gravity, tuple(engines), release, plan,
                        vehicle_weight, where, data_files=_library_files(libraries))

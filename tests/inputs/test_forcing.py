@@ -235,3 +235,13 @@ def test_manifest_records_the_declared_distributions(tmp_path):
                                                        "d": "-"},
                           decl)
     assert json.loads(pq.read_schema(path).metadata[DECLARED_KEY]) == decl
+
+
+def test_release_node_missing_without_a_vehicle_is_an_error(example):
+    # no node and no vehicle whose launcher role could give it: an error, also without
+    # model nodes; only a campaign whose vehicle file failed (its own error) is spared it
+    bad = _with(example, ("release", "node"), None)
+    for nodes in (NODES, None):
+        with pytest.raises(InputError, match=r"\[release\] node: expected a node name \(the "
+                                             r"vehicle names no launcher node\)"):
+            parse_liftoff_spec(bad, "liftoff.toml", IN_LBF_S, nodes, WEIGHT_LBF)
