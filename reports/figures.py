@@ -64,6 +64,27 @@ def legend(ax, *args, **kw):
     return ax.legend(*args, **kw)
 
 
+def fit_ylabel(ax, text: str, fallback: str | None = None) -> None:
+    """Set ``text`` as the y label of ``ax``, kept within the axes' height (a longer label
+    runs into the neighbouring panels' labels): as it is, else broken before its last word
+    (the unit), else at a smaller size, else ``fallback`` (e.g. the unit alone, where a
+    legend names the series). The height is the axes' subplot-grid height before the
+    layout, a little less than what the constrained layout leaves it."""
+    fig = ax.figure
+    renderer = fig.canvas.get_renderer()
+    room = ax.get_position().height * fig.bbox.height
+    head, _, tail = text.rpartition(" ")
+    tries = [(text, None)]
+    if head:
+        tries += [(f"{head}\n{tail}", None), (f"{head}\n{tail}", 7.0), (f"{head}\n{tail}", 6.0)]
+    if fallback is not None:
+        tries.append((fallback, None))
+    for label, size in tries:
+        ax.set_ylabel(label, **({} if size is None else {"fontsize": size}))
+        if ax.yaxis.label.get_window_extent(renderer).height <= room:
+            return
+
+
 def _axes_formatter(ax, axis="y"):
     """4 significant digits with thousands separators on a value axis, trailing zeros
     dropped (:func:`tick_num`: 500 next to 1,000, never 500.0)."""
@@ -467,7 +488,7 @@ def history_figure(df: pd.DataFrame, units: dict, events: dict, item: str,
                 ax1.plot(t, df[c], lw=1.0, label=c.split(":", 1)[1])
             if thrust:
                 u = units.get(thrust[0], "lbf")
-                ax1.set_ylabel(f"Thrust {unit_label(u)}")
+                fit_ylabel(ax1, f"Thrust {unit_label(u)}")
                 legend(ax1, loc="best", ncol=min(len(thrust), 3), frameon=True,
                        framealpha=0.85, edgecolor="none")
             else:
@@ -475,8 +496,8 @@ def history_figure(df: pd.DataFrame, units: dict, events: dict, item: str,
                          ha="center")
             if launcher:
                 ax2.plot(t, df["launcher_force"], color="C3", lw=1.0)
-                ax2.set_ylabel("Launcher force "
-                               f"{unit_label(units.get('launcher_force', 'lbf'))}")
+                fit_ylabel(ax2, "Launcher force "
+                           f"{unit_label(units.get('launcher_force', 'lbf'))}")
             else:
                 ax2.text(0.5, 0.5, "launcher force not stored", transform=ax2.transAxes,
                          ha="center")
@@ -498,7 +519,8 @@ def history_figure(df: pd.DataFrame, units: dict, events: dict, item: str,
         else:
             ax3.text(0.5, 0.5, f"{item}: history not stored", transform=ax3.transAxes,
                      ha="center")
-        ax3.set_ylabel(f"{item} {unit_label(units.get(item, ''))}")
+        unit = unit_label(units.get(item, ""))
+        fit_ylabel(ax3, f"{item} {unit}", fallback=f"Load {unit}")  # the legend names it
         ax3.set_xlabel(xlabel)
         for ax in axes:
             _events(ax, events, label=(ax is legend_ax or (legend_ax is None and ax is ax3)))

@@ -16,6 +16,7 @@ import subprocess
 from html.parser import HTMLParser
 
 import numpy as np
+import pandas as pd
 import pytest
 
 EXAMPLES = ["liftoff", "flight-winds", "pad-ground-winds", "engine-shutdown"]
@@ -135,6 +136,17 @@ def text_overlaps(snap) -> list[str]:
     return out
 
 
+def label_taller_than_axes(snap) -> list[str]:
+    """A y label longer than its axes is tall runs into the neighbouring panels' labels
+    (a stacked figure's ylabels are aligned in one column); a colorbar's label stands
+    alone beside it."""
+    return [f"{snap.label()}: ylabel {t.text!r} is {t.box[3] - t.box[1]:.0f} px tall, its "
+            f"axes {snap.axes[t.owner][3] - snap.axes[t.owner][1]:.0f} px"
+            for t in snap.texts if t.role == "ylabel" and t.owner >= 0
+            and snap.axes_kind[t.owner] == "axes"
+            and t.box[3] - t.box[1] > snap.axes[t.owner][3] - snap.axes[t.owner][1] + TOL]
+
+
 MATH = re.compile(r"\\math|\$.*\\[a-zA-Z]+")
 NUMBER = re.compile(r"^[-−]?[\d,]*\.?\d+(e[-+]?\d+)?$")
 
@@ -185,12 +197,48 @@ def legend_problems(snap) -> list[str]:
 
 
 @pytest.mark.parametrize("check", [text_outside_canvas, text_overlaps, tick_format_problems,
-                                   legend_problems], ids=lambda f: f.__name__)
+                                   legend_problems, label_taller_than_axes],
+                         ids=lambda f: f.__name__)
 def test_figures(built, check):
     """Every figure the report drew passes ``check`` (text inside the canvas; no text on a
     neighbouring axes or its texts; plain, consistent tick labels; legends clear of data)."""
     bad = [p for snap in built.figures for p in check(snap)]
     assert not bad, "\n".join(bad)
+
+
+@pytest.mark.parametrize("item, unit", [("P_21-22_at21", "lbf"), ("M_21-22_at21:res", "lbf-in"),
+                                        ("PEQ_21-22_at21:comp", "lbf"),
+                                        ("M_1001-1002_at1001:pitch", "lbf-in")])
+def test_liftoff_history_figure_labels_fit(item, unit):
+    """The governing-case history of a liftoff (thrust, launcher force, the load: three
+    stacked panels) with the interface items' names and a long user-vehicle name. The
+    session reports hold no histories (no reruns), so this figure is drawn here: before
+    the labels were fitted, "Launcher force [lbf]" and "M_21-22_at21:res [lbf-in]" ran
+    into each other (PDF page of the 300-case report)."""
+    from figure_probe import probing
+
+    from mcloads.reports import figures as F
+
+    t = np.linspace(0.0, 3.5, 400)
+    df = {"t": t, "thrust:booster_1": 1.6e5 * np.minimum(t, 0.5) / 0.5,
+          "thrust:sustainer": 6e4 * np.minimum(t, 0.5) / 0.5,
+          "launcher_force": 3e5 * np.cos(t), item: 4e5 * np.sin(3 * t)}
+    units = {"thrust:booster_1": "lbf", "thrust:sustainer": "lbf", "launcher_force": "lbf",
+             item: unit}
+    with probing() as snaps:
+        fig = F.history_figure(pd.DataFrame(df), units, {"release": 0.71, "liftoff": 0.81},
+                               item, f"Load: {item}, case 169", 0.9)
+        fig._probe_kind = "history_figure"
+        F.render(fig, True, True)
+    (snap,) = snaps
+    bad = [p for check in (text_outside_canvas, text_overlaps, label_taller_than_axes)
+           for p in check(snap)]
+    assert not bad, "\n".join(bad)
+    labels = [t.text for t in snap.texts if t.role == "ylabel"]
+    assert len(labels) == 3 and all(f"[{u}]" in lab for u, lab in
+                                    zip(("lbf", "lbf", unit), labels)), labels
+    assert item in labels[2] or labels[2] == f"Load [{unit}]", labels  # the legend names it
+    assert item in [t.text for t in snap.texts if t.role == "legend"]
 
 
 # -- HTML: self-contained, every figure decoded by Chromium ----------------------------------
