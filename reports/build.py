@@ -1384,6 +1384,93 @@ def _interfaces_section(doc, data: CampaignData, summary):
             sub.blocks.append(Para(
                 "Flagged design values (shown with FLAGGED; not a plain design value, "
                 "review the item before use): " + "; ".join(flagged_rows) + ".", "warn"))
+        if not data.steady_state():
+            _concurrent_table(doc, sub, data, summary, name, title)
+
+
+CONCURRENT_KINDS = ("P", "V", "M", "V_res", "M_res", "PEQ_comp", "PEQ_tens")
+"""The interface loads a concurrent load set shows (per-plane V and M: one column each)."""
+KIND_SHORT = {"P": "P", "V": "V", "M": "M", "V_res": "V res", "M_res": "M res",
+              "PEQ_comp": "PEQ comp", "PEQ_tens": "PEQ tens"}
+"""Column headings of those loads (with the plane and the unit)."""
+
+
+def concurrent_rows(data: CampaignData, summary: pd.DataFrame, name: str):
+    """The load sets of interface ``name``'s headline rows (P compression and tension,
+    resultant V and M, PEQ): every load of the interface at the instant of the row's
+    observed extreme, read from that case's governing-rerun history.
+
+    Returns ``(columns, rows, missing, mismatched)``: ``columns`` the value columns'
+    ``(item, header)``; ``rows`` ``(load text, item, side ("max"/"min"), side text, case,
+    time, {item: value})`` for the rows whose history holds that instant; ``missing`` the cases without one;
+    ``mismatched`` ``(item, case, history value, observed extreme)`` where the history does
+    not reproduce the extreme it should (a rerun that differs from the campaign).
+    """
+    d = I.interface_items(summary, name)
+    comp = d[d["kind"].isin(CONCURRENT_KINDS)]
+    columns = []
+    for _, r in comp.iterrows():
+        head = KIND_SHORT[r["kind"]]
+        plane = str(r.get("plane", "") or "")
+        if r["kind"] in ("V", "M") and plane and plane != "axial":
+            head += f" {plane}"
+        columns.append((str(r["item"]), f"{head} {unit_label(r.get('unit'))}"))
+    rows, missing, mismatched = [], [], []
+    items = [c for c, _ in columns]
+    for _, r in d[d["kind"].isin(I.HEADLINE)].iterrows():
+        for side in I.sides_of(r["kind"], r):
+            case, t = r.get(f"{side}_case"), r.get(f"t_{side}")
+            if pd.isna(case) or pd.isna(t):
+                continue
+            got = data.history_at(int(case), items, float(t))
+            if got is None or str(r["item"]) not in got:
+                missing.append(int(case))
+                continue
+            if got[str(r["item"])] != float(r.get(side)):
+                mismatched.append((str(r["item"]), int(case), got[str(r["item"])],
+                                   float(r.get(side))))
+            rows.append((I.load_text(r["kind"], r, side), str(r["item"]), side,
+                         I.side_text(r["kind"], side), int(case), float(t), got))
+    return columns, rows, sorted(set(missing)), mismatched
+
+
+def _concurrent_table(doc, sub, data: CampaignData, summary, name: str, title: str):
+    """The interface's concurrent load sets (:func:`concurrent_rows`) after its design
+    table: what a stress check combines is the loads of one instant, not each load's own
+    extreme."""
+    columns, rows, missing, mismatched = concurrent_rows(data, summary, name)
+    if not columns or not (rows or missing):
+        return
+    if not rows:
+        sub.blocks.append(Para(
+            f"Concurrent loads at {title}: no governing history holds them (cases "
+            f"{', '.join(map(str, missing))}); `mcloads rerun DIR CASE` writes one.", "note"))
+        return
+    cols = ["Governing load", "Side", "Case", "Time [s]"] + [h for _, h in columns]
+    body = [(load, side, integer(case), num(t))
+            + tuple(num(got.get(c)) if c in got else "-" for c, _ in columns)
+            for load, _item, _side, side, case, t, got in rows]
+    n_val = len(columns)
+    doc.table(sub, f"Concurrent loads at interface {title}: every load of the interface at "
+                   "the instant of each headline row's observed extreme (its case and time "
+                   "in the table above), from that case's governing rerun: the load set a "
+                   "stress check combines. The governing load's own column is its observed "
+                   "extreme; the other loads are what acted with it, not their own extremes "
+                   "(values in the column's unit).",
+              cols, body, ["l", "l", "r", "r"] + ["r"] * n_val,
+              widths=[1.6, 0.85, 0.45, 0.55] + [round(6.6 / n_val, 2)] * n_val)
+    notes = []
+    if missing:
+        notes.append(f"cases {', '.join(map(str, missing))} have no history at their "
+                     "instant (rows left out; `mcloads rerun DIR CASE` writes one)")
+    if mismatched:
+        notes.append("the governing history does not reproduce the observed extreme for "
+                     + "; ".join(f"{i} in case {c} ({num(v)} against {num(x)})"
+                                 for i, c, v, x in mismatched)
+                     + ": the rerun differs from the campaign, do not use these rows")
+    if notes:
+        sub.blocks.append(Para("Concurrent loads: " + "; ".join(notes) + ".",
+                               "warn" if mismatched else "note"))
 
 
 def _interface_detail_section(doc, data: CampaignData, summary, html, pdf):

@@ -348,6 +348,30 @@ class CampaignData:
         return df, (units if isinstance(units, dict) else {}), \
             (events if isinstance(events, dict) else {})
 
+    def history_at(self, case_id: int, items, t: float) -> dict | None:
+        """``{item: value}`` of the case's history file at time ``t`` [s], for those of
+        ``items`` the file holds: the step whose time is ``t`` (an extreme's time is a step
+        of the history's own grid), else None (no readable history, or ``t`` off its grid by
+        more than 1e-9 of the record)."""
+        cols = self.history_columns(case_id)
+        if cols is None or "t" not in cols or not np.isfinite(float(t)):
+            return None
+        want = [c for c in dict.fromkeys(items) if c in cols and c != "t"]
+        p = self.history_path(case_id)
+        try:
+            df = pq.read_table(p, columns=["t"] + want).to_pandas()
+        except Exception as exc:  # a damaged file is reported, not fatal
+            self.notes.append(f"history file {p.name} unreadable: {exc}")
+            return None
+        times = df["t"].to_numpy(float)
+        if not len(times):
+            return None
+        k = int(np.argmin(np.abs(times - float(t))))
+        span = max(abs(times[-1] - times[0]), 1.0)
+        if abs(times[k] - float(t)) > 1e-9 * span:
+            return None
+        return {c: float(df[c].iloc[k]) for c in want}
+
     def history_columns(self, case_id: int) -> list[str] | None:
         """Column names of the case's history file (schema only), None when absent."""
         p = self.history_path(case_id)

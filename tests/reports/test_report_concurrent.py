@@ -1,0 +1,140 @@
+"""Concurrent interface loads: each headline design row's load set, every load of the
+interface at the instant of its observed extreme, from the governing rerun of that case.
+
+The smoke campaign (real statistics) gets its governing reruns as ``mcloads report`` runs
+them; the load sets are then checked against the campaign's own extrema (the governing
+column is the observed extreme, to the bit) and against the interface identities that hold
+only at one instant: V res = hypot(V pitch, V yaw), M res = hypot(M pitch, M yaw),
+PEQ comp + PEQ tens = 2 P and (PEQ tens - PEQ comp) / (4 M res) = 1 / R, one R per
+interface.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from mcloads.reports import interfaces as I
+from mcloads.reports.build import _interfaces_section, concurrent_rows
+from mcloads.reports.data import load_campaign
+from mcloads.reports.document import Document, Para, Table
+
+
+@pytest.fixture(scope="module")
+def rerun_dir(copy_campaign):
+    """A smoke campaign copy with the report's governing reruns written."""
+    from mcloads.campaign.rerun import governing_cases, report_history_items, rerun_case
+    from mcloads.campaign.rerun import load_campaign_config
+    from mcloads.campaign.runner import build_campaign_context
+
+    d = copy_campaign("concurrent")
+    ctx = build_campaign_context(load_campaign_config(d))
+    keep = report_history_items(d)
+    for case in governing_cases(d):
+        rerun_case(d, case, ctx, items=keep)
+    return d
+
+
+def _by_kind(summary, name):
+    """kind -> item of an interface; per-plane shear and moment as "V pitch", ..."""
+    d = I.interface_items(summary, name)
+    return {k + (f" {r['plane']}" if k in ("V", "M") else ""): str(r["item"])
+            for k, (_, r) in zip(d["kind"], d.iterrows())}
+
+
+def test_load_sets_are_one_instant_of_the_governing_case(rerun_dir):
+    data = load_campaign(rerun_dir)
+    summary = data.item_summary()
+    names = I.interface_names(I.distinct(summary))
+    assert names == ["atlas_centaur", "centaur_surveyor"]
+    for name in names:
+        columns, rows, missing, mismatched = concurrent_rows(data, summary, name)
+        assert missing == [] and mismatched == []
+        # P both sides, V res, M res, PEQ compression and tension
+        assert len(rows) == 6, [r[:3] for r in rows]
+        item = _by_kind(summary, name)
+        p, vr, mr = item["P"], item["V_res"], item["M_res"]
+        vp, vy, mp, my = item["V pitch"], item["V yaw"], item["M pitch"], item["M yaw"]
+        comp, tens = item["PEQ_comp"], item["PEQ_tens"]
+        assert [c for c, _ in columns] == [p, vr, mr, comp, tens, vp, vy, mp, my]
+        inv_r = []
+        for load, gov, side, _, case, t, got in rows:
+            row = summary.set_index("item").loc[gov]
+            assert got[gov] == float(row[side])            # the observed extreme, bitwise
+            assert int(row[f"{side}_case"]) == case and float(row[f"t_{side}"]) == t
+            np.testing.assert_allclose(got[vr], np.hypot(got[vp], got[vy]), rtol=1e-12)
+            np.testing.assert_allclose(got[mr], np.hypot(got[mp], got[my]), rtol=1e-12)
+            np.testing.assert_allclose(got[comp] + got[tens], 2 * got[p], rtol=1e-12,
+                                       atol=1e-9 * abs(got[mr]))
+            inv_r.append((got[tens] - got[comp]) / (4 * got[mr]))
+        # one radius per interface: the one items.parquet's label states ("R = 60")
+        label = str(summary.set_index("item").loc[comp, "label"])
+        radius = float(re.search(r"R = ([\d.]+)", label).group(1))
+        np.testing.assert_allclose(1 / np.asarray(inv_r), radius, rtol=1e-9)
+
+
+def _section_blocks(data):
+    doc = Document("t", "s")
+    _interfaces_section(doc, data, data.item_summary())
+    return [b for s in doc.sections for b in s.blocks]
+
+
+def test_section_1_shows_the_load_sets_after_each_design_table(rerun_dir):
+    blocks = _section_blocks(load_campaign(rerun_dir))
+    tables = [b for b in blocks if isinstance(b, Table)]
+    caps = [t.caption.split(":")[0] for t in tables]
+    assert caps == ["Design loads at interface Atlas/Centaur Sta 412 (atlas_centaur)",
+                    "Concurrent loads at interface Atlas/Centaur Sta 412 (atlas_centaur)",
+                    "Design loads at interface Centaur/Surveyor Sta 173 (centaur_surveyor)",
+                    "Concurrent loads at interface Centaur/Surveyor Sta 173 (centaur_surveyor)"]
+    conc = tables[1]
+    assert conc.columns[:4] == ["Governing load", "Side", "Case", "Time [s]"]
+    assert conc.columns[4:7] == ["P [lbf]", "V res [lbf]", "M res [lbf-in]"]
+    assert [r[:2] for r in conc.rows][:2] == [["Axial force P", "compression"],
+                                              ["Axial force P", "tension"]]
+    assert not any(isinstance(b, Para) and "Concurrent loads:" in b.text for b in blocks)
+
+
+def test_missing_and_mismatched_histories_are_said(rerun_dir, tmp_path):
+    import shutil
+
+    d = tmp_path / "camp"
+    shutil.copytree(rerun_dir, d)
+    data = load_campaign(d)
+    summary = data.item_summary()
+    _, rows, _, _ = concurrent_rows(data, summary, "atlas_centaur")
+    (_, gov, _, _, case, t, _), (_, _, _, _, case2, _, _) = rows[0], rows[2]
+    assert case2 != case
+    # a history that no longer reproduces the observed extreme at its instant
+    path = data.history_path(case)
+    tab = pq.read_table(path)
+    col = tab.column(gov).to_numpy().copy()
+    k = int(np.flatnonzero(tab.column("t").to_numpy() == t)[0])
+    col[k] *= 1.5
+    tab = tab.set_column(tab.schema.get_field_index(gov), gov, pa.array(col))
+    pq.write_table(tab, path)
+    data.history_path(case2).unlink()                 # and one without its history
+    data = load_campaign(d)
+    _, rows, missing, mismatched = concurrent_rows(data, summary, "atlas_centaur")
+    assert case2 in missing and case2 not in [r[4] for r in rows]
+    assert [(i, c) for i, c, _, _ in mismatched] == [(gov, case)]
+    text = " ".join(b.text for b in _section_blocks(data) if isinstance(b, Para))
+    assert f"{gov} in case {case}" in text and "do not use these rows" in text
+    assert f"{case2}" in text and "have no history at their instant" in text
+
+
+def test_history_at_reads_one_grid_step(rerun_dir):
+    data = load_campaign(rerun_dir)
+    case = int(sorted(p.stem for p in (rerun_dir / "histories").glob("case-*"))[0][5:])
+    df = pd.read_parquet(data.history_path(case))
+    item = [c for c in df.columns if c.startswith("P_")][0]
+    k = len(df) // 3
+    t = float(df["t"].iloc[k])
+    assert data.history_at(case, [item, "no-such-item"], t) == {item: float(df[item].iloc[k])}
+    assert data.history_at(case, [item], t + 0.4 * (df["t"].iloc[1] - df["t"].iloc[0])) is None
+    assert data.history_at(case + 10**6, [item], t) is None      # no history file
