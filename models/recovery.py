@@ -55,8 +55,10 @@ def _block_width(m: int) -> int:
 SLAB_ROWS = 256
 """Output rows per BLAS product for LTMs of fewer than SLAB_MAX_MODES columns. A block's
 products then run slab by slab and each slab is reduced while it is in cache (256 x 1024
-float64 = 2 MB, one L2). A row's slab and its place in it depend only on the row index and
-the LTM's shape, so bitwise invariance holds."""
+float64 = 2 MB: the L3, or two of the development VM's 1 MB per-core L2; 64- and 128-row
+slabs, which fit one L2, measured the same there, benchmarks/README.md). A row's slab and
+its place in it depend only on the row index and the LTM's shape, so bitwise invariance
+holds."""
 
 SLAB_MAX_MODES = 256
 """From this many LTM columns on a block is one product: the product dominates, and reading
