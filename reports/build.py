@@ -1706,7 +1706,12 @@ def _interface_convergence(doc, data: CampaignData, summary, html, pdf):
         if panels:
             _fig(doc, sec, F.design_convergence(panels),
                  f"Interface {_interface_title(summary, name)}: design value against the "
-                 "number of cases N (convergence.parquet statistic 'design'; band: lo-hi).",
+                 "number of cases N (convergence.parquet statistic 'design'; band: lo-hi), "
+                 "one line per part of the design rule (basis: small-n normal bound below "
+                 "100 cases, fitted GEV pivot or normal bound, order statistic from the "
+                 "order-statistic N): a change of basis is a step of the rule, not a "
+                 "trend. Prefixes of 100-399 cases other than the last are not computed "
+                 "(each needs its own GEV pivot tables).",
                  html, pdf)
 
 

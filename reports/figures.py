@@ -1033,11 +1033,19 @@ def ellipse(row: pd.Series, x: np.ndarray, y: np.ndarray) -> Figure:
 
 
 # -- interfaces ---------------------------------------------------------------------------
-def _finish_panels(fig, axs, n_used: int, legend_cols: int, fontsize: float) -> None:
-    """Hide the unused axes of a small-multiple grid; one legend below, outside the data."""
+def _finish_panels(fig, axs, n_used: int, legend_cols: int, fontsize: float,
+                   union: bool = False) -> None:
+    """Hide the unused axes of a small-multiple grid; one legend below, outside the data:
+    the first panel's entries (``union``: every panel's, once each)."""
     for ax in axs[n_used:]:
         ax.set_visible(False)
     handles, labels = axs[0].get_legend_handles_labels()
+    if union:
+        seen = dict(zip(labels, handles))
+        for ax in axs[1:n_used]:
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                seen.setdefault(lab, h)
+        labels, handles = list(seen), list(seen.values())
     if handles:   # a narrow figure (one panel) stacks the legend in fewer columns
         fits = max(1, int(fig.get_figwidth() / 2.0))
         fig.legend(handles, labels, loc="outside lower center",
@@ -1053,11 +1061,24 @@ def _panel_grid(n_panels: int, ncol: int, width: float, height: float, pad: floa
     return fig, np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
 
 
+CONVERGENCE_BASIS = {"small-n": "C1", "fitted": "C0", "order-statistic": "C2",
+                     "observed-extreme": "C7"}
+"""Colour of each design basis in :func:`design_convergence` (band in the same colour)."""
+
+
+def _runs(labels) -> list[tuple[int, int]]:
+    """``[(start, stop), ...]`` of the runs of equal consecutive labels."""
+    cuts = [0] + [k for k in range(1, len(labels)) if labels[k] != labels[k - 1]] + [len(labels)]
+    return list(zip(cuts[:-1], cuts[1:]))
+
+
 def design_convergence(panels, ncol: int = 3) -> Figure | None:
     """Small multiples of the design value against N with its band (one interface).
 
-    ``panels``: list of ``(title, unit, frame)``, frame with columns n, value, lo, hi
-    (convergence.parquet rows of statistic 'design'). None when no panel has points.
+    ``panels``: list of ``(title, unit, frame)``, frame with columns n, value, lo, hi and
+    optionally basis (convergence.parquet rows of statistic 'design'): each run of
+    prefixes with one basis is its own line and band (:data:`CONVERGENCE_BASIS`), so a
+    change of rule is not drawn as a slope. None when no panel has points.
     """
     panels = [(t, u, c.sort_values("n", kind="mergesort")) for t, u, c in panels
               if c is not None and len(c) and np.isfinite(
@@ -1073,17 +1094,29 @@ def design_convergence(panels, ncol: int = 3) -> Figure | None:
                                errors="coerce").to_numpy(float)
             hi = pd.to_numeric(c.get("hi", pd.Series(np.nan, index=c.index)),
                                errors="coerce").to_numpy(float)
-            ok = np.isfinite(lo) & np.isfinite(hi)
-            if ok.any():
-                ax.fill_between(n[ok], lo[ok], hi[ok], color="C0", alpha=0.2, lw=0,
-                                label="band (lo-hi)")
-            ax.plot(n, v, "-o", color="C0", ms=2.5, lw=1.0, label="design value")
+            basis = (c["basis"].fillna("").astype(str).to_numpy() if "basis" in c.columns
+                     else np.full(len(c), "", dtype=object))
+            # one line per run of prefixes under one part of the design rule: a change of
+            # rule (small-n -> fitted -> order statistic) is a step, not a trend to draw
+            for k0, k1 in _runs(basis):
+                b = str(basis[k0])
+                color = CONVERGENCE_BASIS.get(b, "C0")
+                sl = slice(k0, k1)
+                ok = np.isfinite(lo[sl]) & np.isfinite(hi[sl])
+                if ok.sum() == 1:       # a band of one prefix: its interval as a bar
+                    ax.vlines(n[sl][ok], lo[sl][ok], hi[sl][ok], color=color, alpha=0.35,
+                              lw=4)
+                elif ok.any():
+                    ax.fill_between(n[sl][ok], lo[sl][ok], hi[sl][ok], color=color,
+                                    alpha=0.2, lw=0)
+                ax.plot(n[sl], v[sl], "-o", color=color, ms=2.5, lw=1.0,
+                        label=f"design value ({b})" if b else "design value")
             ax.set_title(_wrap_title(title, 36), fontsize=8)
             ax.set_xlabel("Number of cases N [-]")
             ax.set_ylabel(f"Design value {unit_label(unit)}")
             ax.yaxis.set_major_locator(MaxNLocator(5))
             _axes_formatter(ax)
-        _finish_panels(fig, axs, len(panels), 2, 7)
+        _finish_panels(fig, axs, len(panels), 4, 7, union=True)
     return fig
 
 

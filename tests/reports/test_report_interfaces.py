@@ -344,6 +344,35 @@ def test_design_convergence_figure_none_without_rows():
     assert fig is not None and sum(ax.get_visible() for ax in fig.axes) == 1
 
 
+def test_design_convergence_draws_each_basis_apart():
+    """A change of the design rule's basis (small-n below 100 cases, fitted at 300, the
+    prefixes between not computed) is drawn as separate lines, never one line sloping from
+    90 to 300 cases; a one-prefix band is a bar; the legend names every basis drawn."""
+    from matplotlib.collections import LineCollection
+
+    from mcloads.reports import figures as F
+
+    c = pd.DataFrame({"n": [30, 60, 90, 300], "value": [-63.4, -62.7, -62.8, -66.2],
+                      "lo": [-64.1, -63.4, -63.4, -68.6], "hi": [-62.0, -61.5, -62.1, -64.2],
+                      "basis": ["small-n", "small-n", "small-n", "fitted"]})
+    d = c.assign(basis=["small-n"] * 3 + ["order-statistic"])
+    fig = F.design_convergence([("P min", "klbf", c), ("P max", "klbf", d)])
+    ax = fig.axes[0]
+    lines = [ln for ln in ax.get_lines()]
+    assert [list(ln.get_xdata()) for ln in lines] == [[30, 60, 90], [300]]
+    assert [ln.get_color() for ln in lines] == [F.CONVERGENCE_BASIS["small-n"],
+                                                F.CONVERGENCE_BASIS["fitted"]]
+    bars = [col for col in ax.collections if isinstance(col, LineCollection)]
+    assert len(bars) == 1 and np.allclose(bars[0].get_segments()[0], [[300, -68.6],
+                                                                      [300, -64.2]])
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["design value (small-n)", "design value (fitted)",
+                      "design value (order-statistic)"]
+    old = c.drop(columns="basis")           # a directory written before the basis column
+    fig = F.design_convergence([("P min", "klbf", old)])
+    assert [list(ln.get_xdata()) for ln in fig.axes[0].get_lines()] == [[30, 60, 90, 300]]
+
+
 def test_old_directory_without_new_columns_builds(copy_campaign):
     d = copy_campaign("itf-old")
     strip_interface_columns(d)
