@@ -1965,7 +1965,7 @@ def _drop_back_section(doc, data: CampaignData, summary):
         s = s[(s["interface"].fillna("").astype(str) != "")
               & (s["part"].fillna("total") == "total")
               & s["plane"].isin(DROP_BACK_PLANES)]
-    s = I.distinct(s)
+    s = I.one_sided(I.distinct(s))  # the interface table's side where a load has one
     extra = {}
     for name in ("impact_velocity", "launcher_force_peak"):
         v = ev[ev["event"].astype(str).str.startswith(name + ":")]["time"].to_numpy(float)
@@ -2036,7 +2036,9 @@ def _drop_back_section(doc, data: CampaignData, summary):
         align += ["r", "r", "r"]
         widths = [1.5, 2.5, 0.55, 0.85, 0.95, 0.95, 1.0, 0.8, 1.05, 1.05, 1.05]
     doc.table(sec, "Interface loads over all cases, without and with recontact: observed "
-                   "extremes of the per-case extremes (governing side); drop-back in tail: the "
+                   "extremes of the per-case extremes (the side of the interface table: PEQ "
+                   "compression min, PEQ tension and resultants max; a signed load its "
+                   "governing side); drop-back in tail: the "
                    f"share of the side's {integer(m_tail)} most extreme cases ({100 * TAIL_SHARE_FRACTION:g} "
                    "% of the cases, at least 3) that fall back; and, where the "
                    f"statistics wrote dropback.parquet, the P{pc[0]}/{pc[1]} design value of "

@@ -178,11 +178,13 @@ def _top(s: pd.DataFrame, q: str, n: int) -> pd.DataFrame:
     return x.sort_values("magnitude", ascending=False, kind="mergesort").head(n)
 
 
-def _one_sided(d: pd.DataFrame) -> pd.DataFrame:
-    """Items of one side in the interface table (PEQ comp/tens, magnitudes) govern on it."""
+def one_sided(d: pd.DataFrame) -> pd.DataFrame:
+    """Items of one side in the interface table (PEQ comp/tens, magnitudes) govern on it:
+    their ``side`` set to it (a copy; the ``kind`` column is computed when absent)."""
     d = d.copy()
     for i in d.index:
-        sides = sides_of(d.at[i, "kind"], d.loc[i])
+        k = d.at[i, "kind"] if "kind" in d.columns else kind(d.loc[i])
+        sides = sides_of(k, d.loc[i])
         if len(sides) == 1 and "side" in d.columns:
             d.at[i, "side"] = sides[0]
     return d
@@ -198,7 +200,7 @@ def governing(s: pd.DataFrame, per_q: int, headline: bool = False) -> pd.DataFra
     kinds = PLOTTED if headline is True else (HEADLINE if headline == "table" else None)
     parts = [headline_items(s, n, kinds) if kinds else interface_items(s, n)
              for n in names]
-    parts = [_one_sided(p).drop(columns=["kind"]) for p in parts if len(p)]
+    parts = [one_sided(p).drop(columns=["kind"]) for p in parts if len(p)]
     internal = tot[(interface_of(tot) == "").to_numpy(bool)]
     parts += [_top(internal, q, per_q) for q in ordered_quantities(internal["quantity"])]
     parts = [p for p in parts if len(p)]

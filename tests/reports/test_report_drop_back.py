@@ -111,3 +111,24 @@ def test_drop_back_tail_share_and_the_model_based_caveat(default_campaign_dir, f
     assert (f"{n_obs:,} design value(s) of distinct items are the observed extreme" in head
             and "the largest of 64 cases has a confidence of only 1 - P^N = 8 %." in head), n_obs
     assert "For sign-off, run at least 1,705 cases." in sec
+
+
+def test_drop_back_rows_take_the_interface_tables_sides(default_campaign_dir, fresh_copy):
+    """A load with one side in the interface table keeps it here: PEQ tension its max
+    (tension) side, PEQ compression its min, the resultants their max; before, the
+    tension-side PEQ showed its min (compression) side, the larger in magnitude, a value
+    no design check uses. Signed loads (P) keep their governing side."""
+    d = fresh_copy(default_campaign_dir)
+    text = page_text(build_report(d, pdf=False, figures=False)["html"])
+    sec = text[text.index("Drop-back: cases that fall back onto the launcher"):]
+    if "No case of the 64 falls back" in sec:
+        return
+    st = pd.read_parquet(d / "statistics.parquet").set_index("item")
+    for item, side in (("PEQ_21-22_at21:tens", "max"), ("PEQ_21-22_at21:comp", "min"),
+                       ("M_21-22_at21:res", "max"), ("PEQ_12-13_at12:tens", "max")):
+        row = sec[sec.index(item + " "):][:300]
+        from mcloads.reports.fmt import num
+        assert f"] {side} {num(st.loc[item, side])} " in row, (item, row)
+    gov = "max" if abs(st.loc["P_21-22_at21", "max"]) >= abs(st.loc["P_21-22_at21", "min"]) \
+        else "min"
+    assert f"] {gov} " in sec[sec.index("P_21-22_at21 "):][:300]
