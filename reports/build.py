@@ -45,12 +45,15 @@ def _fig(doc, sec, fig, caption, html, pdf):
         block.png, block.rgba = F.render(fig, html, pdf)
 
 
-def _design_text(design: str) -> str:
-    """What the statistics' ``design`` setting means, for the report's reader."""
-    return {"auto": "the design rule: order-statistic bound where N allows it (1,705 cases at "
-                    "P99.865/90); from 100 cases the larger of the GEV pivot bound at the fitted "
-                    "shape and the normal tolerance bound; below 100 cases the normal tolerance "
-                    "bound (small-n); never less extreme than the observed extreme",
+def _design_text(design: str, p=0.99865, c=0.90) -> str:
+    """What the statistics' ``design`` setting means, for the report's reader (``p``, ``c``:
+    the campaign's probability and confidence, which set the order-statistic N)."""
+    n_os = order_statistic_cases(float(p), float(c))
+    pc = f"P{100 * float(p):.10g}/{100 * float(c):.10g}"
+    return {"auto": f"the design rule: order-statistic bound where N allows it ({integer(n_os)} "
+                    f"cases at {pc}); from 100 cases the larger of the GEV pivot bound at the "
+                    "fitted shape and the normal tolerance bound; below 100 cases the normal "
+                    "tolerance bound (small-n); never less extreme than the observed extreme",
             "normal": "normal tolerance bound", "lognormal": "lognormal tolerance bound",
             "order-statistic": "order-statistic bound",
             "fit": "chosen fit's P-quantile (no confidence)",
@@ -270,7 +273,7 @@ def _provenance(doc, data: CampaignData, summary):
         ("Statistics: probability / confidence",
          f"{st.get('probability', data.config.get('statistics', {}).get('probability', '—'))}"
          f" / {st.get('confidence', data.config.get('statistics', {}).get('confidence', '—'))}"
-         + (f" (design bound: {_design_text(st['design'])}"
+         + (f" (design bound: {_design_text(st['design'], *_pc(data))}"
             + (f"; family choice for the fit-tolerance bound: {st['rule']})" if st["design"] == "fit-tolerance"
                else ")") if "design" in st and "rule" in st else "")),
         ("Items monitored", integer(len(summary))),
@@ -968,7 +971,7 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
     sec.blocks.append(Para(
         f"Design bound: P = {st.get('probability', '?')}, confidence "
         f"{st.get('confidence', '?')}, design setting '{st.get('design', '?')}' "
-        f"({_design_text(st.get('design', '?'))}); the method actually used for each bound "
+        f"({_design_text(st.get('design', '?'), *_pc(data))}); the method actually used for each bound "
         "is in the Bound method column (statistics.parquet design_method_max/min) and its "
         "category in the Basis column (design_basis_max/min: order-statistic, fitted, "
         "small-n, observed-extreme, component, none). Fit family: the family chosen by "
@@ -1295,7 +1298,7 @@ def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
              f"units {data.units or '?'}.")
     p, c = _pc(data)
     second = (f"Design values: the P = {p} / C = {c} bound of the per-case extremes, "
-              f"{_design_text(st['design']) if 'design' in st else 'design rule not recorded'}.")
+              f"{_design_text(st['design'], p, c) if 'design' in st else 'design rule not recorded'}.")
     d = I.distinct(summary)
     n_flag = sum(I.is_flagged(r, side) for _, r in d.iterrows() for side in ("max", "min"))
     n_warn = sum(bool(item_warnings(r)) for _, r in d.iterrows())
@@ -1307,6 +1310,7 @@ def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
                 "Section 'Load combination (T96 App. A)'." if data.combination is not None
                 else "."))
     n_os = order_statistic_cases(float(p), float(c))
+    second += _order_statistic_text(st.get("order_statistic"), p)
     if 0 < done < n_os and not data.smoke:
         third += (f" {integer(done)} cases is below the {integer(n_os)} of the "
                   "distribution-free bound: the design values are model-based (Basis column)"
@@ -1321,6 +1325,30 @@ def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
                       f"e.g. an item with a point mass): as a P{p} bound, the largest of "
                       f"{integer(done)} cases has a confidence of only 1 - P^N = {conf:.0f} %.")
     return [first, second, third]
+
+
+def _order_statistic_text(os_meta, p: str) -> str:
+    """The campaign line's sentence on the distribution-free bound where N allows it: which
+    order statistic of the N per-case extremes it is, and the confidence it reaches
+    (statistics.parquet metadata ``order_statistic``: rank m of N, P(X_(m) >= x_P))."""
+    if not isinstance(os_meta, dict) or not os_meta.get("rank") or not os_meta.get("of"):
+        return ""
+    m, n, conf = int(os_meta["rank"]), int(os_meta["of"]), os_meta.get("confidence")
+    k = n + 1 - m
+    got = f" (confidence {100 * float(conf):.1f} %)" if conf is not None else ""
+    if k == 1:
+        return (f" At {integer(n)} cases that bound is the largest of the {integer(n)} "
+                f"per-case extremes, X_({integer(m)}){got}: a row with basis order-statistic "
+                "is a load of one case, whose case and time it gives.")
+    return (f" At {integer(n)} cases that bound is the {_ordinal(k)} largest of the "
+            f"{integer(n)} per-case extremes, X_({integer(m)}){got}; a design value is never "
+            "less extreme than the observed extreme, so where X_(m) is less extreme the row "
+            "gives the observed extreme (basis observed-extreme): a row with either basis is "
+            "a load of one case, whose case and time it gives.")
+
+
+def _ordinal(k: int) -> str:
+    return f"{k}{'th' if 10 <= k % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(k % 10, 'th')}"
 
 
 def _recontact_counts(data: CampaignData, ev: pd.DataFrame | None = None) -> pd.Series | None:

@@ -1217,7 +1217,12 @@ def _compute_campaign_statistics(out_dir, p: float | None = None, confidence: fl
         conv_df = conv.result()
     step("convergence")
 
-    common = {"probability": p, "confidence": c, "n_cases": int(len(case_ids)),
+    n_done = int(len(case_ids))
+    m_os = order_statistic_rank(n_done, p, c)  # 0 below the order-statistic N
+    common = {"probability": p, "confidence": c, "n_cases": n_done,
+              # the distribution-free bound of a full-N item: X_(m) of the N per-case extremes
+              "order_statistic": {"rank": int(m_os), "of": n_done, "confidence": float(
+                  sps.binom.cdf(m_os - 1, n_done, p)) if m_os else None},
               "case_id_range": [int(case_ids.min()), int(case_ids.max())] if len(case_ids) else [],
               "completed_batches": sorted(store.completed_batches()), "campaign_seed": seed,
               "config_hash": rec.get("config_hash"), "warnings": general}
