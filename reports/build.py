@@ -971,7 +971,8 @@ def _statistics_section(doc, data: CampaignData, summary, html, pdf):
     sec.blocks.append(Para(
         f"Design bound: P = {st.get('probability', '?')}, confidence "
         f"{st.get('confidence', '?')}, design setting '{st.get('design', '?')}' "
-        f"({_design_text(st.get('design', '?'), *_pc(data))}); the method actually used for each bound "
+        f"({_design_text(st.get('design', '?'), *_pc(data))}); the method actually used "
+        "for each bound "
         "is in the Bound method column (statistics.parquet design_method_max/min) and its "
         "category in the Basis column (design_basis_max/min: order-statistic, fitted, "
         "small-n, observed-extreme, component, none). Fit family: the family chosen by "
@@ -1297,8 +1298,8 @@ def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
              f"seed {rec.get('seed', '?')}, config {str(rec.get('config_hash', '?'))[:12]}; "
              f"units {data.units or '?'}.")
     p, c = _pc(data)
-    second = (f"Design values: the P = {p} / C = {c} bound of the per-case extremes, "
-              f"{_design_text(st['design'], p, c) if 'design' in st else 'design rule not recorded'}.")
+    rule = _design_text(st["design"], p, c) if "design" in st else "design rule not recorded"
+    second = f"Design values: the P = {p} / C = {c} bound of the per-case extremes, {rule}."
     d = I.distinct(summary)
     n_flag = sum(I.is_flagged(r, side) for _, r in d.iterrows() for side in ("max", "min"))
     n_warn = sum(bool(item_warnings(r)) for _, r in d.iterrows())
@@ -1310,7 +1311,7 @@ def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
                 "Section 'Load combination (T96 App. A)'." if data.combination is not None
                 else "."))
     n_os = order_statistic_cases(float(p), float(c))
-    second += _order_statistic_text(st.get("order_statistic"), p)
+    second += _order_statistic_text(st.get("order_statistic"))
     if 0 < done < n_os and not data.smoke:
         third += (f" {integer(done)} cases is below the {integer(n_os)} of the "
                   "distribution-free bound: the design values are model-based (Basis column)"
@@ -1327,7 +1328,7 @@ def _campaign_lines(data: CampaignData, summary: pd.DataFrame) -> list[str]:
     return [first, second, third]
 
 
-def _order_statistic_text(os_meta, p: str) -> str:
+def _order_statistic_text(os_meta) -> str:
     """The campaign line's sentence on the distribution-free bound where N allows it: which
     order statistic of the N per-case extremes it is, and the confidence it reaches
     (statistics.parquet metadata ``order_statistic``: rank m of N, P(X_(m) >= x_P))."""
@@ -1337,10 +1338,10 @@ def _order_statistic_text(os_meta, p: str) -> str:
     k = n + 1 - m
     got = f" (confidence {100 * float(conf):.1f} %)" if conf is not None else ""
     if k == 1:
-        return (f" At {integer(n)} cases that bound is the largest of the {integer(n)} "
+        return (f" At {integer(n)} cases that bound is the most extreme of the {integer(n)} "
                 f"per-case extremes, X_({integer(m)}){got}: a row with basis order-statistic "
                 "is a load of one case, whose case and time it gives.")
-    return (f" At {integer(n)} cases that bound is the {_ordinal(k)} largest of the "
+    return (f" At {integer(n)} cases that bound is the {_ordinal(k)} most extreme of the "
             f"{integer(n)} per-case extremes, X_({integer(m)}){got}; a design value is never "
             "less extreme than the observed extreme, so where X_(m) is less extreme the row "
             "gives the observed extreme (basis observed-extreme): a row with either basis is "
@@ -1430,9 +1431,10 @@ def concurrent_rows(data: CampaignData, summary: pd.DataFrame, name: str):
 
     Returns ``(columns, rows, missing, mismatched)``: ``columns`` the value columns'
     ``(item, header)``; ``rows`` ``(load text, item, side ("max"/"min"), side text, case,
-    time, {item: value})`` for the rows whose history holds that instant; ``missing`` the cases without one;
-    ``mismatched`` ``(item, case, history value, observed extreme)`` where the history does
-    not reproduce the extreme it should (a rerun that differs from the campaign).
+    time, {item: value})`` for the rows whose history holds that instant; ``missing`` the
+    cases without one; ``mismatched`` ``(item, case, history value, observed extreme)``
+    where the history does not reproduce the extreme it should (a rerun that differs from
+    the campaign).
     """
     d = I.interface_items(summary, name)
     comp = d[d["kind"].isin(CONCURRENT_KINDS)]

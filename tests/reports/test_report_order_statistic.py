@@ -14,14 +14,14 @@ from mcloads.reports.data import load_campaign
 
 
 def test_order_statistic_sentence():
-    assert _order_statistic_text(None, "0.99865") == ""
-    assert _order_statistic_text({"rank": 0, "of": 300, "confidence": None}, "0.99865") == ""
-    t = _order_statistic_text({"rank": 2000, "of": 2000, "confidence": 1 - 0.99865 ** 2000},
-                              "0.99865")
-    assert "the largest of the 2,000 per-case extremes, X_(2,000) (confidence 93.3 %)" in t
-    t = _order_statistic_text({"rank": 2999, "of": 3000, "confidence": 0.92}, "0.99865")
-    assert "the 2nd largest of the 3,000" in t and "X_(2,999)" in t
-    assert "the 11th largest" in _order_statistic_text({"rank": 90, "of": 100}, "0.5")
+    assert _order_statistic_text(None) == ""
+    assert _order_statistic_text({"rank": 0, "of": 300, "confidence": None}) == ""
+    t = _order_statistic_text({"rank": 2000, "of": 2000, "confidence": 1 - 0.99865 ** 2000})
+    assert "the most extreme of the 2,000 per-case extremes, X_(2,000) (confidence 93.3 %)" in t
+    t = _order_statistic_text({"rank": 2999, "of": 3000, "confidence": 0.92})
+    assert "the 2nd most extreme of the 3,000" in t and "X_(2,999)" in t
+    assert "the 11th most extreme" in _order_statistic_text({"rank": 90, "of": 100})
+    assert "the 21st most extreme" in _order_statistic_text({"rank": 80, "of": 100})
     assert "(1,705 cases at P99.865/90)" in _design_text("auto")
     assert "(7 cases at P70/90)" in _design_text("auto", "0.7", "0.9")
 
@@ -46,7 +46,7 @@ def test_statistics_record_the_rank_and_the_line_says_it(p70_dir):
     assert os_meta["confidence"] == pytest.approx(stats.binom.cdf(m - 1, 16, 0.7), rel=1e-12)
     line = _campaign_lines(data, data.item_summary())[1]
     assert "(7 cases at P70/90)" in line
-    assert "the 3rd largest of the 16 per-case extremes, X_(14) (confidence 90.1 %)" in line
+    assert "the 3rd most extreme of the 16 per-case extremes, X_(14) (confidence 90.1 %)" in line
     assert "the row gives the observed extreme (basis observed-extreme)" in line
     # what the sentence claims: X_(14), the 3rd largest per-case maximum, is floored at the
     # largest, so an order-statistic or observed-extreme row is one case's load
