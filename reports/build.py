@@ -1469,7 +1469,7 @@ def _concurrent_table(doc, sub, data: CampaignData, summary, name: str, title: s
     table: what a stress check combines is the loads of one instant, not each load's own
     extreme."""
     columns, rows, missing, mismatched = concurrent_rows(data, summary, name)
-    if not columns or not (rows or missing):
+    if len(columns) < 2 or not (rows or missing):  # one load (an axial-only event): no set
         return
     if not rows:
         sub.blocks.append(Para(

@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from mcloads.reports import interfaces as I
-from mcloads.reports.build import _interfaces_section, concurrent_rows
+from mcloads.reports.build import _concurrent_table, _interfaces_section, concurrent_rows
 from mcloads.reports.data import load_campaign
 from mcloads.reports.document import Document, Para, Table
 
@@ -138,3 +138,18 @@ def test_history_at_reads_one_grid_step(rerun_dir):
     assert data.history_at(case, [item, "no-such-item"], t) == {item: float(df[item].iloc[k])}
     assert data.history_at(case, [item], t + 0.4 * (df["t"].iloc[1] - df["t"].iloc[0])) is None
     assert data.history_at(case + 10**6, [item], t) is None      # no history file
+
+
+def test_an_interface_with_one_load_has_no_load_set_table(rerun_dir):
+    """An axial-only event (engine shutdown) records P alone at its interfaces: a "set" of
+    one load would repeat the design table, so none is shown."""
+    data = load_campaign(rerun_dir)
+    summary = data.item_summary()
+    p_only = summary[(summary["interface"].fillna("") != "atlas_centaur")
+                     | (summary["item"] == "P_21-22_at21")]
+    doc = Document("t", "s")
+    sub = doc.section("x", "x")
+    _concurrent_table(doc, sub, data, p_only, "atlas_centaur", "Sta 412")
+    assert sub.blocks == []
+    _concurrent_table(doc, sub, data, summary, "atlas_centaur", "Sta 412")
+    assert [type(b) for b in sub.blocks] == [Table]
