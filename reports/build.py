@@ -1417,10 +1417,11 @@ def _interfaces_section(doc, data: CampaignData, summary):
             _concurrent_table(doc, sub, data, summary, name, title)
 
 
-CONCURRENT_KINDS = ("P", "V", "M", "V_res", "M_res", "PEQ_comp", "PEQ_tens")
-"""The interface loads a concurrent load set shows (per-plane V and M: one column each)."""
+CONCURRENT_KINDS = ("P", "V", "M", "V_res", "M_res", "PEQ_comp", "PEQ_tens", "N")
+"""The interface loads a concurrent load set shows (per-plane V and M: one column each;
+of the load factors the axial one, whose table column stays readable in the PDF)."""
 KIND_SHORT = {"P": "P", "V": "V", "M": "M", "V_res": "V res", "M_res": "M res",
-              "PEQ_comp": "PEQ comp", "PEQ_tens": "PEQ tens"}
+              "PEQ_comp": "PEQ comp", "PEQ_tens": "PEQ tens", "N": "N"}
 """Column headings of those loads (with the plane and the unit)."""
 
 
@@ -1437,7 +1438,8 @@ def concurrent_rows(data: CampaignData, summary: pd.DataFrame, name: str):
     the campaign).
     """
     d = I.interface_items(summary, name)
-    comp = d[d["kind"].isin(CONCURRENT_KINDS)]
+    plane = d["plane"].fillna("").astype(str) if "plane" in d.columns else pd.Series("", d.index)
+    comp = d[d["kind"].isin(CONCURRENT_KINDS) & ((d["kind"] != "N") | (plane == "axial"))]
     columns = []
     for _, r in comp.iterrows():
         head = KIND_SHORT[r["kind"]]
@@ -1476,7 +1478,7 @@ def _concurrent_table(doc, sub, data: CampaignData, summary, name: str, title: s
             f"Concurrent loads at {title}: no governing history holds them (cases "
             f"{', '.join(map(str, missing))}); `mcloads rerun DIR CASE` writes one.", "note"))
         return
-    cols = ["Governing load", "Side", "Case", "Time [s]"] + [h for _, h in columns]
+    cols = ["Load", "Side", "Case", "Time [s]"] + [h for _, h in columns]
     body = [(load, side, integer(case), num(t))
             + tuple(num(got.get(c)) if c in got else "-" for c, _ in columns)
             for load, _item, _side, side, case, t, got in rows]
@@ -1488,7 +1490,7 @@ def _concurrent_table(doc, sub, data: CampaignData, summary, name: str, title: s
                    "extreme; the other loads are what acted with it, not their own extremes "
                    "(values in the column's unit).",
               cols, body, ["l", "l", "r", "r"] + ["r"] * n_val,
-              widths=[1.6, 0.85, 0.45, 0.55] + [round(6.6 / n_val, 2)] * n_val)
+              widths=[1.3, 0.85, 0.45, 0.55] + [round(6.9 / n_val, 2)] * n_val)
     notes = []
     if missing:
         notes.append(f"cases {', '.join(map(str, missing))} have no history at their "

@@ -43,7 +43,7 @@ def rerun_dir(copy_campaign):
 def _by_kind(summary, name):
     """kind -> item of an interface; per-plane shear and moment as "V pitch", ..."""
     d = I.interface_items(summary, name)
-    return {k + (f" {r['plane']}" if k in ("V", "M") else ""): str(r["item"])
+    return {k + (f" {r['plane']}" if k in ("V", "M", "N") else ""): str(r["item"])
             for k, (_, r) in zip(d["kind"], d.iterrows())}
 
 
@@ -61,7 +61,8 @@ def test_load_sets_are_one_instant_of_the_governing_case(rerun_dir):
         p, vr, mr = item["P"], item["V_res"], item["M_res"]
         vp, vy, mp, my = item["V pitch"], item["V yaw"], item["M pitch"], item["M yaw"]
         comp, tens = item["PEQ_comp"], item["PEQ_tens"]
-        assert [c for c, _ in columns] == [p, vr, mr, comp, tens, vp, vy, mp, my]
+        nax = item["N axial"]
+        assert [c for c, _ in columns] == [p, vr, mr, comp, tens, vp, vy, mp, my, nax]
         inv_r = []
         for load, gov, side, _, case, t, got in rows:
             row = summary.set_index("item").loc[gov]
@@ -72,6 +73,7 @@ def test_load_sets_are_one_instant_of_the_governing_case(rerun_dir):
             np.testing.assert_allclose(got[comp] + got[tens], 2 * got[p], rtol=1e-12,
                                        atol=1e-9 * abs(got[mr]))
             inv_r.append((got[tens] - got[comp]) / (4 * got[mr]))
+            assert 0 < got[nax] < 5                  # 1 + a_x/g on a liftoff
         # one radius per interface: the one items.parquet's label states ("R = 60")
         label = str(summary.set_index("item").loc[comp, "label"])
         radius = float(re.search(r"R = ([\d.]+)", label).group(1))
@@ -93,8 +95,9 @@ def test_section_1_shows_the_load_sets_after_each_design_table(rerun_dir):
                     "Design loads at interface Centaur/Surveyor Sta 173 (centaur_surveyor)",
                     "Concurrent loads at interface Centaur/Surveyor Sta 173 (centaur_surveyor)"]
     conc = tables[1]
-    assert conc.columns[:4] == ["Governing load", "Side", "Case", "Time [s]"]
+    assert conc.columns[:4] == ["Load", "Side", "Case", "Time [s]"]
     assert conc.columns[4:7] == ["P [lbf]", "V res [lbf]", "M res [lbf-in]"]
+    assert conc.columns[-1] == "N [g]"
     assert [r[:2] for r in conc.rows][:2] == [["Axial force P", "compression"],
                                               ["Axial force P", "tension"]]
     assert not any(isinstance(b, Para) and "Concurrent loads:" in b.text for b in blocks)
