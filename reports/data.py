@@ -328,20 +328,30 @@ class CampaignData:
     def history_path(self, case_id: int) -> Path:
         return self.root / FOLDERS["histories"] / HISTORY_FILE.format(case_id=int(case_id))
 
-    def history(self, case_id: int, item: str | None):
-        """``(DataFrame of t, thrust:*, launcher_force, item, units, events)`` or None."""
+    def _history_table(self, case_id: int, select):
+        """``(DataFrame of the columns select(names) picks, schema)`` of the case's history
+        file, or None: no file, or a damaged one (noted once in ``notes``, not fatal)."""
         p = self.history_path(case_id)
         if not p.exists():
             return None
         try:
             schema = pq.read_schema(p)
-            names = schema.names
-            want = [c for c in names if c == "t" or c.startswith("thrust:")
-                    or c == "launcher_force" or c == item]
-            df = pq.read_table(p, columns=want).to_pandas()
-        except Exception as exc:  # a damaged file is reported, not fatal
-            self.notes.append(f"history file {p.name} unreadable: {exc}")
+            df = pq.read_table(p, columns=select(schema.names)).to_pandas()
+        except Exception as exc:
+            note = f"history file {p.name} unreadable: {exc}"
+            if note not in self.notes:
+                self.notes.append(note)
             return None
+        return df, schema
+
+    def history(self, case_id: int, item: str | None):
+        """``(DataFrame of t, thrust:*, launcher_force, item, units, events)`` or None."""
+        got = self._history_table(case_id, lambda names: [
+            c for c in names if c == "t" or c.startswith("thrust:") or c == "launcher_force"
+            or c == item])
+        if got is None:
+            return None
+        df, schema = got
         meta = _meta(schema)
         units = meta.get(UNITS_KEY.decode()) or {}
         events = meta.get(EVENTS_KEY.decode()) or {}
@@ -353,19 +363,15 @@ class CampaignData:
         ``items`` the file holds: the step whose time is ``t`` (an extreme's time is a step
         of the history's own grid), else None (no readable history, or ``t`` off its grid by
         more than 1e-9 of the record)."""
-        cols = self.history_columns(case_id)
-        if cols is None or "t" not in cols or not np.isfinite(float(t)):
+        if not np.isfinite(float(t)):
             return None
-        want = [c for c in dict.fromkeys(items) if c in cols and c != "t"]
-        p = self.history_path(case_id)
-        try:
-            df = pq.read_table(p, columns=["t"] + want).to_pandas()
-        except Exception as exc:  # a damaged file is reported, not fatal
-            self.notes.append(f"history file {p.name} unreadable: {exc}")
+        got = self._history_table(case_id, lambda names: ["t"] * ("t" in names) + [
+            c for c in dict.fromkeys(items) if c in names and c != "t"])
+        if got is None or "t" not in got[0].columns or not len(got[0]):
             return None
+        df = got[0]
+        want = [c for c in df.columns if c != "t"]
         times = df["t"].to_numpy(float)
-        if not len(times):
-            return None
         k = int(np.argmin(np.abs(times - float(t))))
         span = max(abs(times[-1] - times[0]), 1.0)
         if abs(times[k] - float(t)) > 1e-9 * span:

@@ -156,3 +156,18 @@ def test_an_interface_with_one_load_has_no_load_set_table(rerun_dir):
     assert sub.blocks == []
     _concurrent_table(doc, sub, data, summary, "atlas_centaur", "Sta 412")
     assert [type(b) for b in sub.blocks] == [Table]
+
+
+def test_a_damaged_history_is_noted_once_never_fatal(rerun_dir, tmp_path):
+    import shutil
+
+    d = tmp_path / "camp"
+    shutil.copytree(rerun_dir, d)
+    data = load_campaign(d)
+    path = sorted((d / "histories").glob("case-*.parquet"))[0]
+    case = int(path.stem[5:])
+    path.write_bytes(b"not a parquet file")
+    assert data.history_at(case, ["P_21-22_at21"], 0.5) is None
+    assert data.history(case, "P_21-22_at21") is None
+    hits = [n for n in data.notes if path.name in n]
+    assert len(hits) == 1 and "unreadable" in hits[0]
