@@ -91,6 +91,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from .errors import InputError
@@ -1337,9 +1338,49 @@ def _expm_small(m: np.ndarray) -> np.ndarray:
     to norm <= 1/2 the degree-18 Taylor remainder is below 1e-24 relative, i.e. the result
     is exact to round-off like :func:`scipy.linalg.expm`, at a small fraction of its cost
     for one-off step lengths (scipy's batched Pade is ~30 ms for 15 modes).
+
+    Compiled (:func:`_taylor_expm`): the same element operations as
+    :func:`_expm_small_numpy`, whose stacked products numpy hands to BLAS one 4 x 4 matrix
+    at a time (18 + s products of 48 matrices: ~145 us a lateral sub-step, 15-30 us
+    compiled). Each product entry is the fused multiply-add chain of the BLAS kernel
+    (``acc = fma(t_il, a_lj, acc)``, l = 0..3 from acc = 0); the results are bitwise
+    those of the numpy form (tested).
     """
-    norm = np.abs(m).sum(axis=-2).max(axis=-1).max(initial=0.0)
-    s = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+    m = np.ascontiguousarray(m, dtype=float)
+    s = _squarings(_stack_norm(m))
+    a = np.ascontiguousarray((m / 2.0**s).transpose(1, 2, 0))  # (4, 4, n): n innermost
+    out = np.empty_like(a)
+    _taylor_expm(a, s, out, np.empty_like(a), np.empty_like(a))
+    return out.transpose(2, 0, 1)
+
+
+def _scaling(m: np.ndarray) -> int:
+    """Squarings of :func:`_expm_small`: the 1-norm of the stack scaled to <= 1/2."""
+    return _squarings(np.abs(m).sum(axis=-2).max(axis=-1).max(initial=0.0))
+
+
+def _squarings(norm) -> int:
+    return max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _stack_norm(m):  # pragma: no cover - compiled
+    """``np.abs(m).sum(axis=-2).max()`` of a stack (n, 4, 4) (or 0.0 when empty): each
+    column sum in numpy's order, rows 0..3 (tested bitwise)."""
+    norm = 0.0
+    for p in range(m.shape[0]):
+        for j in range(4):
+            c = abs(m[p, 0, j])
+            for i in range(1, 4):
+                c = c + abs(m[p, i, j])
+            if c > norm:
+                norm = c
+    return norm
+
+
+def _expm_small_numpy(m: np.ndarray) -> np.ndarray:
+    """The numpy form of :func:`_expm_small` (the reference its compiled kernel matches)."""
+    s = _scaling(m)
     a = m / 2.0**s
     eye = np.broadcast_to(np.eye(m.shape[-1]), m.shape)
     out, term = eye.copy(), eye.copy()
@@ -1349,6 +1390,47 @@ def _expm_small(m: np.ndarray) -> np.ndarray:
     for _ in range(s):
         out = out @ out
     return out
+
+
+@numba.njit(fastmath={"contract"}, cache=True, nogil=True)
+def _product_4x4(x, y, dst, div):  # pragma: no cover - compiled
+    """``dst[:, :, p] = (x[:, :, p] @ y[:, :, p]) / div`` for every p (stacks (4, 4, n),
+    the stack innermost so each operation runs over p in SIMD lanes): each entry the BLAS
+    kernel's fma chain over l = 0..3 from 0 (the ``contract`` flag fuses ``acc + x y`` and
+    nothing else: no division or sum is reassociated), then one IEEE division (exact for
+    div = 1)."""
+    n = x.shape[2]
+    for i in range(4):
+        for j in range(4):
+            for p in range(n):
+                acc = 0.0
+                for k in range(4):
+                    acc += x[i, k, p] * y[k, j, p]
+                dst[i, j, p] = acc / div
+
+
+@numba.njit(cache=True, nogil=True)
+def _taylor_expm(a, s, out, term, nxt):  # pragma: no cover - compiled
+    """Degree-18 Taylor of each scaled matrix ``a[:, :, p]``, then ``s`` squarings, into
+    ``out`` (stacks (4, 4, n); ``term``, ``nxt`` scratch of that shape): the element
+    operations of :func:`_expm_small_numpy`."""
+    n = a.shape[2]
+    for i in range(4):
+        for j in range(4):
+            v = 1.0 if i == j else 0.0
+            for p in range(n):
+                out[i, j, p] = v
+                term[i, j, p] = v
+    for k in range(1, 19):
+        _product_4x4(term, a, nxt, float(k))
+        for i in range(4):
+            for j in range(4):
+                for p in range(n):
+                    term[i, j, p] = nxt[i, j, p]
+                    out[i, j, p] = out[i, j, p] + nxt[i, j, p]
+    for _ in range(s):
+        _product_4x4(out, out, nxt, 1.0)
+        out[...] = nxt
 
 
 def _substep(mset, p_lo, p_hi, q, qd, tau, dt):

@@ -601,3 +601,63 @@ def test_hold_release_bad_input():
     with pytest.raises(ValueError, match="^hold_release:"):
         lo.solve_liftoff(PAD, FREE, MASS, CONTACT, f, DT, hold_until=T_HOLD,
                          hold_release=HOLD_SHAPE[:-1])
+
+
+def _substep_matrices(rng, n):
+    """Sub-step matrices of :func:`lo._substep` for n modes: h = omega tau over the range a
+    campaign sees (rigid-body 0 to well above a step), zeta 0-20 %."""
+    h = np.concatenate([[0.0], np.exp(rng.uniform(-9.0, 2.5, n - 1))])
+    zeta = rng.uniform(0.0, 0.2, n)
+    m = np.zeros((n, 4, 4))
+    m[:, 0, 1] = 1.0
+    m[:, 1, 0] = -(h * h)
+    m[:, 1, 1] = -2.0 * zeta * h
+    m[:, 1, 2] = 1.0
+    m[:, 2, 3] = 1.0
+    return m
+
+
+def test_compiled_expm_has_the_bits_of_the_numpy_form():
+    """The sub-step exponential (compiled) equals its numpy form bit for bit: the event
+    times, sub-step states and so every liftoff result are unchanged by compiling it. Over
+    sub-step matrices of 1-60 modes and general 4 x 4 stacks (norms 0.01-40: 0 to 7
+    squarings), signed zeros included (the comparison is of the bit patterns)."""
+    rng = np.random.default_rng(11)
+    stacks = [_substep_matrices(rng, int(rng.integers(1, 61))) for _ in range(300)]
+    stacks += [rng.standard_normal((int(rng.integers(1, 40)), 4, 4)) * rng.uniform(0.01, 10)
+               for _ in range(300)]
+    stacks.append(np.zeros((0, 4, 4)))
+    squarings = set()
+    for m in stacks:
+        got, ref = lo._expm_small(m), lo._expm_small_numpy(m)
+        assert got.shape == ref.shape == m.shape
+        np.testing.assert_array_equal(got.view(np.int64), ref.view(np.int64))
+        squarings.add(lo._scaling(m))
+    assert {0, 1, 4, 7} <= squarings  # every branch of the scaling was exercised
+
+
+def _expm_long_double(m, squarings=10, terms=40):
+    """exp(m) of one 4 x 4 matrix: Taylor and squaring in extended precision (x87 long
+    double), the independent reference."""
+    a = m.astype(np.longdouble) / 2**squarings
+    term = np.eye(4, dtype=np.longdouble)
+    out = term.copy()
+    for j in range(1, terms):
+        term = term @ a / j
+        out = out + term
+    for _ in range(squarings):
+        out = out @ out
+    return out.astype(float)
+
+
+def test_expm_small_is_exact_to_round_off():
+    """Against an extended-precision exponential, per sub-step matrix: within 2e-13 of its
+    largest entry (measured 7.7e-14; scipy.linalg.expm, Pade, 4.2e-14 on the same)."""
+    rng = np.random.default_rng(5)
+    m = _substep_matrices(rng, 60)
+    got = lo._expm_small(m)
+    for k in range(m.shape[0]):
+        ref = _expm_long_double(m[k])
+        scale = np.max(np.abs(ref))
+        assert np.max(np.abs(got[k] - ref)) <= 2e-13 * scale
+        assert np.max(np.abs(sla.expm(m[k]) - ref)) <= 2e-13 * scale
