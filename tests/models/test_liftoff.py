@@ -18,6 +18,7 @@ import pytest
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
+from expm_reference import reference_expm
 from mcloads.models import liftoff as lo
 from mcloads.models.transient import recurrence_coefficients, solve_uncoupled
 
@@ -636,20 +637,6 @@ def test_compiled_expm_has_the_bits_of_the_numpy_form():
     assert {0, 1, 4, 7} <= squarings  # every branch of the scaling was exercised
 
 
-def _expm_long_double(m, squarings=10, terms=40):
-    """exp(m) of one 4 x 4 matrix: Taylor and squaring in extended precision (x87 long
-    double), the independent reference."""
-    a = m.astype(np.longdouble) / 2**squarings
-    term = np.eye(4, dtype=np.longdouble)
-    out = term.copy()
-    for j in range(1, terms):
-        term = term @ a / j
-        out = out + term
-    for _ in range(squarings):
-        out = out @ out
-    return out.astype(float)
-
-
 def test_expm_small_is_exact_to_round_off():
     """Against an extended-precision exponential, per sub-step matrix: within 2e-13 of its
     largest entry (measured 7.7e-14; scipy.linalg.expm, Pade, 4.2e-14 on the same)."""
@@ -657,7 +644,7 @@ def test_expm_small_is_exact_to_round_off():
     m = _substep_matrices(rng, 60)
     got = lo._expm_small(m)
     for k in range(m.shape[0]):
-        ref = _expm_long_double(m[k])
+        ref = reference_expm(m[k], squarings=10, terms=40).astype(float)
         scale = np.max(np.abs(ref))
         assert np.max(np.abs(got[k] - ref)) <= 2e-13 * scale
         assert np.max(np.abs(sla.expm(m[k]) - ref)) <= 2e-13 * scale

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from expm_reference import reference_expm
 from mcloads.models import transient
 from mcloads.models.transient import recurrence_coefficients, solve_uncoupled
 
@@ -143,19 +144,6 @@ def test_near_critical_is_continuous_with_critical(zeta):
     dr, vr = ramp_response(t, 40.0, omega, 1.0)
     assert rel_err(d, dr) < 1e-8
     assert rel_err(v, vr) < 1e-8
-
-
-def reference_expm(m, squarings=8, terms=30):
-    """exp(m) by Taylor series plus squaring in extended precision (x87 long double)."""
-    m = m.astype(np.longdouble) / 2**squarings
-    term = np.eye(4, dtype=np.longdouble)
-    out = term.copy()
-    for j in range(1, terms):
-        term = term @ m / j
-        out = out + term
-    for _ in range(squarings):
-        out = out @ out
-    return out
 
 
 @pytest.mark.parametrize("h", [0.0, 1e-8, 1e-5, 1e-2, 0.5, 3.0])
