@@ -544,7 +544,8 @@ def _report(out_dir: Path, html: bool, pdf: bool, reporter=None) -> None:
         raise StoreWriteError(exc.filename or out_dir, exc) from None
     reporter.end()  # (not on a failure: the phase did not finish)
     for kind, path in paths.items():
-        print(f"mcloads: {kind} report: {path}")
+        what = "concurrent load sets" if kind == "concurrent" else f"{kind} report"
+        print(f"mcloads: {what}: {path}")
 
 
 def _require_campaign_dir(path: Path) -> None:

@@ -49,9 +49,10 @@ def campaign_status(out_dir: Path) -> list[str]:
 
 
 def output_lines(out_dir: Path, store: CampaignStore, config_hash, done: int) -> list[str]:
-    """``statistics.parquet`` / ``report.html`` / ``report.pdf``: "current" when made from
-    the batches the directory holds now under its recorded config hash, else "stale"
-    (fewer or other cases, another identity), with what they were made from."""
+    """``statistics.parquet`` / ``report.html`` / ``report.pdf`` / ``concurrent_loads.csv``:
+    "current" when made from the batches the directory holds now under its recorded config
+    hash, else "stale" (fewer or other cases, another identity), with what they were made
+    from."""
     out_dir = Path(out_dir)
     batches = sorted(store.completed_batches())
     now = f"the directory holds {done} cases, config hash {str(config_hash)[:12]}"
@@ -62,7 +63,7 @@ def output_lines(out_dir: Path, store: CampaignStore, config_hash, done: int) ->
         out.append(f"statistics.parquet: {why} (run `mcloads stats {out_dir}`; {now})"
                    if why else "statistics.parquet: current")
     record = _report_record(out_dir)
-    for name in (FILES["report_html"], FILES["report_pdf"]):
+    for name in (FILES["report_html"], FILES["report_pdf"], FILES["concurrent"]):
         if not (out_dir / name).exists():
             continue
         entry = record.get(name)

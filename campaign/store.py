@@ -78,6 +78,7 @@ FILES = {
     "worst_case": "worst_case.parquet", "dropback": "dropback.parquet",
     "stop": "stop.json",
     "report_html": "report.html", "report_pdf": "report.pdf", "report_record": "report.json",
+    "concurrent": "concurrent_loads.csv",
 }
 """Files of a campaign directory, by role."""
 FOLDERS = {"extrema": "extrema", "events": "events", "failures": "failures",

@@ -22,6 +22,7 @@ from .data import FILES, CampaignData, load_campaign
 from .document import Document, Para
 from .fmt import integer, num, ordered_quantities, quantity_label, unit_label
 from .html import render_html
+from .loadsets import concurrent_rows, write_concurrent_csv
 from .pdf import render_pdf
 
 TOP_N = 8              # items per quantity in the tables
@@ -1417,55 +1418,6 @@ def _interfaces_section(doc, data: CampaignData, summary):
             _concurrent_table(doc, sub, data, summary, name, title)
 
 
-CONCURRENT_KINDS = ("P", "V", "M", "V_res", "M_res", "PEQ_comp", "PEQ_tens", "N")
-"""The interface loads a concurrent load set shows (per-plane V and M: one column each;
-of the load factors the axial one, whose table column stays readable in the PDF)."""
-KIND_SHORT = {"P": "P", "V": "V", "M": "M", "V_res": "V res", "M_res": "M res",
-              "PEQ_comp": "PEQ comp", "PEQ_tens": "PEQ tens", "N": "N"}
-"""Column headings of those loads (with the plane and the unit)."""
-
-
-def concurrent_rows(data: CampaignData, summary: pd.DataFrame, name: str):
-    """The load sets of interface ``name``'s headline rows (P compression and tension,
-    resultant V and M, PEQ): every load of the interface at the instant of the row's
-    observed extreme, read from that case's governing-rerun history.
-
-    Returns ``(columns, rows, missing, mismatched)``: ``columns`` the value columns'
-    ``(item, header)``; ``rows`` ``(load text, item, side ("max"/"min"), side text, case,
-    time, {item: value})`` for the rows whose history holds that instant; ``missing`` the
-    cases without one; ``mismatched`` ``(item, case, history value, observed extreme)``
-    where the history does not reproduce the extreme it should (a rerun that differs from
-    the campaign).
-    """
-    d = I.interface_items(summary, name)
-    plane = d["plane"].fillna("").astype(str) if "plane" in d.columns else pd.Series("", d.index)
-    comp = d[d["kind"].isin(CONCURRENT_KINDS) & ((d["kind"] != "N") | (plane == "axial"))]
-    columns = []
-    for _, r in comp.iterrows():
-        head = KIND_SHORT[r["kind"]]
-        plane = str(r.get("plane", "") or "")
-        if r["kind"] in ("V", "M") and plane and plane != "axial":
-            head += f" {plane}"
-        columns.append((str(r["item"]), f"{head} {unit_label(r.get('unit'))}"))
-    rows, missing, mismatched = [], [], []
-    items = [c for c, _ in columns]
-    for _, r in d[d["kind"].isin(I.HEADLINE)].iterrows():
-        for side in I.sides_of(r["kind"], r):
-            case, t = r.get(f"{side}_case"), r.get(f"t_{side}")
-            if pd.isna(case) or pd.isna(t):
-                continue
-            got = data.history_at(int(case), items, float(t))
-            if got is None or str(r["item"]) not in got:
-                missing.append(int(case))
-                continue
-            if got[str(r["item"])] != float(r.get(side)):
-                mismatched.append((str(r["item"]), int(case), got[str(r["item"])],
-                                   float(r.get(side))))
-            rows.append((I.load_text(r["kind"], r, side), str(r["item"]), side,
-                         I.side_text(r["kind"], side), int(case), float(t), got))
-    return columns, rows, sorted(set(missing)), mismatched
-
-
 def _concurrent_table(doc, sub, data: CampaignData, summary, name: str, title: str):
     """The interface's concurrent load sets (:func:`concurrent_rows`) after its design
     table: what a stress check combines is the loads of one instant, not each load's own
@@ -2292,7 +2244,9 @@ def _build_sections(doc, data: CampaignData, summary, html, pdf):
 
 def build_report(out_dir, html: bool = True, pdf: bool = True,
                  figures: bool = True, on_phase=None) -> dict[str, Path]:
-    """Write ``out_dir/report.html`` and/or ``out_dir/report.pdf``; returns their paths.
+    """Write ``out_dir/report.html`` and/or ``out_dir/report.pdf``, and the interfaces'
+    concurrent load sets ``out_dir/concurrent_loads.csv`` (:mod:`.loadsets`; when there
+    are any); returns their paths.
 
     Reads only the files of the campaign directory ``out_dir``. Missing optional files
     (statistics, histories, ellipses, ...) produce a note in the report, not an error.
@@ -2319,8 +2273,20 @@ def build_report(out_dir, html: bool = True, pdf: bool = True,
         p = out_dir / FILES["report_pdf"]
         _named(p, render_pdf, doc, p)  # atomic too (a temporary file renamed)
         paths["pdf"] = p
+    p = _write_load_sets(out_dir, data)
+    if p is not None:
+        paths["concurrent"] = p
     record_report_identity(out_dir, data, paths)
     return paths
+
+
+def _write_load_sets(out_dir: Path, data: CampaignData) -> Path | None:
+    """``concurrent_loads.csv`` (:func:`.loadsets.write_concurrent_csv`) with the
+    interfaces' titles of the report; its path, or None when there is none."""
+    summary = data.item_summary()
+    titles = {n: _interface_title(summary, n) for n in I.interface_names(I.distinct(summary))}
+    p = out_dir / FILES["concurrent"]
+    return _named(p, write_concurrent_csv, out_dir, data, summary, titles)
 
 
 REPORT_RECORD = FILES["report_record"]

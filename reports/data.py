@@ -33,6 +33,7 @@ FILES = {
     "worst_case": "worst_case.parquet", "dropback": "dropback.parquet",
     "stop": "stop.json",
     "report_html": "report.html", "report_pdf": "report.pdf", "report_record": "report.json",
+    "concurrent": "concurrent_loads.csv",
 }
 FOLDERS = {"extrema": "extrema", "events": "events", "failures": "failures",
            "batches": "batches", "damaged": "damaged", "model": "model",

@@ -186,9 +186,12 @@ def test_status_calls_outputs_of_fewer_cases_or_another_identity_stale(
     # what build_report records after writing report.html (the rendering itself is not
     # needed here: it is tested in tests/reports)
     (out / "report.html").write_text("<html></html>")
-    record_report_identity(out, load_campaign(out), {"html": out / "report.html"})
+    (out / "concurrent_loads.csv").write_text("interface\n")
+    record_report_identity(out, load_campaign(out), {"html": out / "report.html",
+                                                     "concurrent": out / "concurrent_loads.csv"})
     lines = campaign_status(out)
     assert "statistics.parquet: current" in lines and "report.html: current" in lines
+    assert "concurrent_loads.csv: current" in lines
     (out / "report.pdf").write_bytes(b"%PDF-")  # no record: made by an older mcloads
     assert any(line.startswith("report.pdf: present, coverage not recorded")
                for line in campaign_status(out))
@@ -198,6 +201,7 @@ def test_status_calls_outputs_of_fewer_cases_or_another_identity_stale(
     assert re.search(r"^statistics\.parquet: stale: made from 24 cases \(3 of the 4 batches",
                      text, flags=re.M), text
     assert re.search(r"^report\.html: stale: made from 3 of the 4 batches", text, flags=re.M)
+    assert re.search(r"^concurrent_loads\.csv: stale: made from 3 of the 4", text, flags=re.M)
     assert "holds 32 cases" in text
     # another identity recorded (e.g. a data file changed and the record was rewritten)
     rec = out / "campaign.toml"

@@ -111,11 +111,12 @@ def test_build_report_names_its_phases_in_order(tmp_path, monkeypatch):
     monkeypatch.setattr(build, "write_atomic", lambda p, data: None)
     monkeypatch.setattr(build, "render_pdf", lambda doc, p: calls.append("pdf"))
     monkeypatch.setattr(build, "record_report_identity", lambda *a: None)
+    monkeypatch.setattr(build, "_write_load_sets", lambda *a: calls.append("csv"))
     build.build_report(tmp_path, on_phase=calls.append)
-    assert calls == ["HTML", "load", "document", "html", "PDF", "pdf"]
+    assert calls == ["HTML", "load", "document", "html", "PDF", "pdf", "csv"]
     calls.clear()
     build.build_report(tmp_path, html=False, on_phase=calls.append)
-    assert calls == ["PDF", "load", "document", "pdf"]
+    assert calls == ["PDF", "load", "document", "pdf", "csv"]
     build.build_report(tmp_path)  # no callback: as before
 
 

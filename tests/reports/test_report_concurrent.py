@@ -21,6 +21,7 @@ import pytest
 
 from mcloads.reports import interfaces as I
 from mcloads.reports.build import _concurrent_table, _interfaces_section, concurrent_rows
+from mcloads.reports.loadsets import CSV_FIXED, write_concurrent_csv
 from mcloads.reports.data import load_campaign
 from mcloads.reports.document import Document, Para, Table
 
@@ -171,3 +172,74 @@ def test_a_damaged_history_is_noted_once_never_fatal(rerun_dir, tmp_path):
     assert data.history(case, "P_21-22_at21") is None
     hits = [n for n in data.notes if path.name in n]
     assert len(hits) == 1 and "unreadable" in hits[0]
+
+
+def _read_csv(path):
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], rows[1:]
+
+
+def test_load_sets_file_holds_the_report_rows_at_full_precision(rerun_dir, tmp_path):
+    """``concurrent_loads.csv``: the rows of every interface's load-set table, each value
+    read back the same double as the history's (so the governing column is the observed
+    extreme, bitwise), units in every load heading; a label with a comma and quotes stays
+    one field."""
+    data = load_campaign(rerun_dir)
+    summary = data.item_summary()
+    titles = {"atlas_centaur": 'Sta 412, "A/C"', "centaur_surveyor": "Sta 173"}
+    path = write_concurrent_csv(tmp_path, data, summary, titles)
+    assert path == tmp_path / "concurrent_loads.csv"
+    header, body = _read_csv(path)
+    assert header[:len(CSV_FIXED)] == list(CSV_FIXED)
+    loads = header[len(CSV_FIXED):]
+    assert loads[:5] == ["P [lbf]", "V res [lbf]", "M res [lbf-in]", "PEQ comp [lbf]",
+                         "PEQ tens [lbf]"] and loads[-1] == "N [g]"
+    assert all(re.search(r" \[[^\]]+\]$", h) for h in loads), loads
+    by_item = summary.set_index("item")
+    seen = 0
+    for name, title in titles.items():
+        columns, rows, _, _ = concurrent_rows(data, summary, name)
+        mine = [r for r in body if r[0] == name]
+        assert len(mine) == len(rows) == 6
+        for r, (load, gov, side, side_text, case, t, got) in zip(mine, rows):
+            rec = dict(zip(header, r))
+            assert (rec["interface_label"], rec["load"], rec["side"], rec["governing_item"],
+                    int(rec["case_id"]), float(rec["time [s]"])) == (title, load, side_text,
+                                                                     gov, case, t)
+            assert rec["reproduces_extreme"] == "True"
+            for item, head in columns:
+                assert float(rec[head]) == got[item]          # the same double
+            gov_head = dict(columns)[gov]
+            assert float(rec[gov_head]) == float(by_item.loc[gov, side])
+            seen += 1
+    assert seen == len(body) == 12
+
+
+def test_load_sets_file_flags_a_history_that_differs_and_is_removed_when_empty(
+        rerun_dir, tmp_path):
+    import shutil
+
+    d = tmp_path / "camp"
+    shutil.copytree(rerun_dir, d)
+    data = load_campaign(d)
+    summary = data.item_summary()
+    _, rows, _, _ = concurrent_rows(data, summary, "atlas_centaur")
+    _, gov, _, _, case, t, _ = rows[0]
+    path = data.history_path(case)
+    tab = pq.read_table(path)
+    col = tab.column(gov).to_numpy().copy()
+    col[int(np.flatnonzero(tab.column("t").to_numpy() == t)[0])] *= 1.5
+    pq.write_table(tab.set_column(tab.schema.get_field_index(gov), gov, pa.array(col)), path)
+    data = load_campaign(d)
+    out = write_concurrent_csv(d, data, summary, {"atlas_centaur": "Sta 412"})
+    header, body = _read_csv(out)
+    flags = {(r[4], int(r[5])): r[header.index("reproduces_extreme")] for r in body}
+    assert flags[(gov, case)] == "False"
+    assert sum(v == "False" for v in flags.values()) == 1
+    # no interface with a load set: no file, and the earlier one is gone (it would
+    # disagree with the report)
+    assert write_concurrent_csv(d, data, summary, {}) is None
+    assert not out.exists()
