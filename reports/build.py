@@ -1279,7 +1279,7 @@ def interface_table_rows(summary: pd.DataFrame, name: str) -> tuple[list, list[b
     pre = _common_prefix([I.text(r, "label") for r, _ in irows])
     for row, side in irows:
         k = row["kind"]
-        rows.append((I.load_text(k, row, side), _item_label(row, pre), I.side_text(k, side),
+        rows.append((I.load_text(k, row, side), _item_label(row, pre), I.side_text(k, side, row),
                      _design_cell(row, side), row.get("unit") or "-", _basis_of(row, side),
                      _method_of(row, side), _flag_cell(row, side), num(row.get(side)),
                      integer(row.get(f"{side}_case")), num(row.get(f"t_{side}")),
@@ -1384,8 +1384,10 @@ def _interfaces_section(doc, data: CampaignData, summary):
             "item names an interface): the governing tables below rank all items.", "note"))
         return
     sec.blocks.append(Para(
-        "Each side is a load sign (compression negative); the Basis and Method columns "
-        "say which part of the design rule above gave each row. Observed extreme: the "
+        "Each side is a load sign (compression negative); a tension side that stays at "
+        "or below zero, design value included, reads 'least compression' (the member is "
+        "in compression in every case; 'least tension' likewise). The Basis and Method "
+        "columns say which part of the design rule above gave each row. Observed extreme: the "
         "largest (max side) or smallest (min side) per-case extreme, with its case and "
         "time. Units in the Unit column; load factors in g."))
     for name in names:
@@ -1490,7 +1492,7 @@ def _interface_exceedance(doc, sec, data: CampaignData, summary, name: str, html
         for side in I.sides_of(row["kind"], row):
             vals = ext.loc[ext["item"] == row["item"], side].to_numpy(float)
             panels.append((f"{I.load_text(row['kind'], row, side)} ({row['item']}, "
-                           f"{I.side_text(row['kind'], side)})", row.get("unit", ""), vals,
+                           f"{I.side_text(row['kind'], side, row)})", row.get("unit", ""), vals,
                            row, side))
     _fig(doc, sec, F.exceedance(panels, p),
          f"Interface {_interface_title(summary, name)}: exceedance probability of the "
@@ -1568,7 +1570,7 @@ def _peak_phase_table(doc, data: CampaignData, summary):
             gov = e.loc[e[side].idxmax() if side == "max" else e[side].idxmin()]
             gph = dict(PEAK_PHASES).get(ph.loc[gov.name], "—")
             rows.append([f"{I.load_text(row['kind'], row, side)} ({row['item']})",
-                         I.side_text(row["kind"], side)]
+                         I.side_text(row["kind"], side, row)]
                         + [_count_share(int(counts.get(k, 0)), n) for k, _ in PEAK_PHASES]
                         + [f"{gph}, case {integer(gov['case_id'])} at {num(gov[f't_{side}'])}"])
     if not rows:

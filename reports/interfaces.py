@@ -110,11 +110,37 @@ def sides_of(k: str, row) -> tuple[str, ...]:
     return ("max", "min")
 
 
-def side_text(k: str, side: str) -> str:
-    """'compression' / 'tension' for axial loads (load sign: tension positive)."""
-    if k in ("P", "PEQ", "PEQ_comp", "PEQ_tens", "N"):
-        return {"min": "compression", "max": "tension"}[side] if k != "N" else side
-    return side
+def _number(x) -> float:
+    """``float(x)``, NaN for a missing or non-numeric cell."""
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+AXIAL_KINDS = ("P", "PEQ", "PEQ_comp", "PEQ_tens")
+"""Kinds whose sides are named by the load sign (tension positive)."""
+
+
+def side_text(k: str, side: str, row=None) -> str:
+    """'compression' / 'tension' for axial loads (load sign: tension positive).
+
+    With the item's ``row``: a side whose value never reaches that sign says so, 'least
+    compression' for a tension side at or below 0 (a member in compression in every case
+    and by its design bound: its smallest compression) and 'least tension' for a
+    compression side at or above 0. The value is the side's design value, else its
+    observed extreme."""
+    if k not in AXIAL_KINDS:
+        return side
+    if row is not None:
+        v = _number(row.get(f"design_{side}"))
+        if not np.isfinite(v):
+            v = _number(row.get(side))
+        if side == "max" and np.isfinite(v) and v <= 0:
+            return "least compression"
+        if side == "min" and np.isfinite(v) and v >= 0:
+            return "least tension"
+    return {"min": "compression", "max": "tension"}[side]
 
 
 def load_text(k: str, row, side: str) -> str:

@@ -65,7 +65,7 @@ def concurrent_rows(data: CampaignData, summary: pd.DataFrame, name: str):
                 mismatched.append((str(r["item"]), int(case), got[str(r["item"])],
                                    float(r.get(side))))
             rows.append((I.load_text(r["kind"], r, side), str(r["item"]), side,
-                         I.side_text(r["kind"], side), int(case), float(t), got))
+                         I.side_text(r["kind"], side, r), int(case), float(t), got))
     return columns, rows, sorted(set(missing)), mismatched
 
 

@@ -100,7 +100,7 @@ def test_section_1_shows_the_load_sets_after_each_design_table(rerun_dir):
     assert conc.columns[4:7] == ["P [lbf]", "V res [lbf]", "M res [lbf-in]"]
     assert conc.columns[-1] == "N [g]"
     assert [r[:2] for r in conc.rows][:2] == [["Axial force P", "compression"],
-                                              ["Axial force P", "tension"]]
+                                              ["Axial force P", "least compression"]]
     assert not any(isinstance(b, Para) and "Concurrent loads:" in b.text for b in blocks)
 
 

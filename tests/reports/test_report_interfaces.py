@@ -246,11 +246,15 @@ def test_report_opens_with_the_interface_table_equal_to_statistics(itf_report):
     assert items_shown[:6] == ["P_21-22_at21", "P_21-22_at21", "V_21-22_at21:res",
                                "M_21-22_at21:res", "PEQ_21-22_at21:comp",
                                "PEQ_21-22_at21:tens"]
-    assert [r[2] for r in rows[:2]] == ["compression", "tension"]
-    assert rows[4][2] == "compression" and rows[5][2] == "tension"
+    def tension_side(item):  # at Sta 412 P and PEQ tension stay below 0: least compression
+        return "least compression" if st.loc[item, "design_max"] <= 0 else "tension"
+    assert [r[2] for r in rows[:2]] == ["compression", tension_side("P_21-22_at21")]
+    assert rows[4][2] == "compression" and rows[5][2] == tension_side("PEQ_21-22_at21:tens")
+    assert st.loc["P_21-22_at21", "design_max"] <= 0 and rows[1][2] == "least compression"
     assert "M_21-22_at21:dir000" not in items_shown          # directional: envelopes only
     assert {"N_21", "N_21:lat", "V_21-22_at21:pitch", "M_21-22_at21:yaw"} <= set(items_shown)
-    sides = {"compression": "min", "tension": "max", "max": "max", "min": "min"}
+    sides = {"compression": "min", "tension": "max", "max": "max", "min": "min",
+             "least compression": "max", "least tension": "min"}
     for r, it in zip(rows, items_shown):
         s = st.loc[it]
         side = sides[r[2]]
@@ -432,3 +436,22 @@ def test_pdf_builds_with_interface_section(itf_report):
     d, info, html, paths = itf_report
     assert paths["pdf"].read_bytes()[:5] == b"%PDF-"
     assert _section_pos(html, "interfaces") < _section_pos(html, "model")
+
+
+def test_axial_side_names_say_when_a_load_never_reaches_its_sign():
+    """A tension side at or below zero (a member in compression in every case and by its
+    design bound) is its least compression, not a tension load; likewise a compression
+    side at or above zero. The design value decides, else the observed extreme; other
+    kinds keep max/min."""
+    from mcloads.reports.interfaces import side_text
+
+    row = {"design_max": -19_260.0, "max": -19_255.8, "design_min": -68_920.0, "min": -68_923.0}
+    assert side_text("P", "max", row) == "least compression"
+    assert side_text("P", "min", row) == "compression"
+    assert side_text("PEQ_tens", "max", {"design_max": -17_060.0}) == "least compression"
+    assert side_text("P", "max", {"design_max": 12.5, "max": -3.0}) == "tension"  # bound > 0
+    assert side_text("P", "max", {"design_max": None, "max": 0.0}) == "least compression"
+    assert side_text("P", "min", {"design_min": 349.9}) == "least tension"
+    assert side_text("P", "max") == "tension" and side_text("P", "min") == "compression"
+    assert side_text("M", "max", {"design_max": -1.0}) == "max"
+    assert side_text("N", "min", {"design_min": 0.53}) == "min"

@@ -37,7 +37,8 @@ def test_phase_table_recomputed_from_the_directory(smoke_report):
     n_cases = len(data.case_ids_done())
     for r in rows:
         item = re.search(r"\(([^()]+)\)$", r[0]).group(1)
-        side = {"compression": "min", "tension": "max"}.get(r[1], r[1])
+        side = {"compression": "min", "tension": "max", "least compression": "max",
+                "least tension": "min"}.get(r[1], r[1])
         e = data.extrema_for([item])
         # an independent count: loop over the cases with their own event times
         want = dict.fromkeys([k for k, _ in PEAK_PHASES], 0)
