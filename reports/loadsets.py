@@ -69,9 +69,13 @@ def concurrent_rows(data: CampaignData, summary: pd.DataFrame, name: str):
     return columns, rows, sorted(set(missing)), mismatched
 
 
-CSV_FIXED = ("interface", "interface_label", "load", "side", "governing_item", "case_id",
-             "time [s]", "reproduces_extreme")
-"""The leading columns of ``concurrent_loads.csv``; the load columns follow ("P [lbf]",
+CSV_FIXED = ("campaign", "smoke_run", "config_hash", "n_cases", "interface",
+             "interface_label", "load", "side", "governing_item", "design_value",
+             "design_unit", "design_basis", "case_id", "time [s]", "reproduces_extreme")
+"""The leading columns of ``concurrent_loads.csv``: what campaign (a smoke run says so on
+every row: not for design use), then the set's headline row with its design value (unit
+and basis: statistics.parquet ``design_{side}``, ``design_basis_{side}``) and the case and
+instant of its observed extreme; the load columns follow ("P [lbf]",
 "M res [lbf-in]", ...: heading and unit of each, the union over the interfaces in their
 first interface's order; empty where an interface has no such load)."""
 
@@ -86,6 +90,10 @@ def concurrent_csv_rows(data: CampaignData, summary: pd.DataFrame, titles: dict)
         return list(CSV_FIXED), []
     loads: list[str] = []
     out = []
+    by_item = summary.drop_duplicates("item").set_index("item")
+    st = data.statistics_meta or {}
+    campaign = (data.name, bool(data.smoke), str(data.record.get("config_hash", "")),
+            st.get("n_cases", ""))
     for name, title in titles.items():
         columns, rows, _missing, mismatched = concurrent_rows(data, summary, name)
         if len(columns) < 2:
@@ -94,12 +102,24 @@ def concurrent_csv_rows(data: CampaignData, summary: pd.DataFrame, titles: dict)
         for _, head in columns:
             if head not in loads:
                 loads.append(head)
-        for load, item, _side, side, case, t, got in rows:
-            values = {head: got[c] for c, head in columns if c in got}
-            out.append(((name, title, load, side, item, case, t, (item, case) not in bad),
-                        values))
+        for load, item, side, side_name, case, t, got in rows:
+            values = {h: got[c] for c, h in columns if c in got}
+            row = by_item.loc[item]
+            design = (_value(row.get(f"design_{side}")), str(row.get("unit") or ""),
+                      str(row.get(f"design_basis_{side}") or ""))
+            out.append((campaign + (name, title, load, side_name, item) + design
+                        + (case, t, (item, case) not in bad), values))
     header = list(CSV_FIXED) + loads
     return header, [list(fixed) + [v.get(h, "") for h in loads] for fixed, v in out]
+
+
+def _value(x):
+    """A float cell, "" when missing or not finite."""
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return ""
+    return v if v == v and abs(v) != float("inf") else ""
 
 
 def write_concurrent_csv(out_dir, data: CampaignData, summary: pd.DataFrame,

@@ -202,7 +202,7 @@ def test_load_sets_file_holds_the_report_rows_at_full_precision(rerun_dir, tmp_p
     seen = 0
     for name, title in titles.items():
         columns, rows, _, _ = concurrent_rows(data, summary, name)
-        mine = [r for r in body if r[0] == name]
+        mine = [r for r in body if r[header.index("interface")] == name]
         assert len(mine) == len(rows) == 6
         for r, (load, gov, side, side_text, case, t, got) in zip(mine, rows):
             rec = dict(zip(header, r))
@@ -210,6 +210,13 @@ def test_load_sets_file_holds_the_report_rows_at_full_precision(rerun_dir, tmp_p
                     int(rec["case_id"]), float(rec["time [s]"])) == (title, load, side_text,
                                                                      gov, case, t)
             assert rec["reproduces_extreme"] == "True"
+            # the campaign, flagged a smoke run on every row, and the row's design value
+            assert (rec["campaign"], rec["smoke_run"], rec["config_hash"], rec["n_cases"]) \
+                == (data.name, "True", data.record["config_hash"],
+                    str(data.statistics_meta["n_cases"]))
+            assert float(rec["design_value"]) == float(by_item.loc[gov, f"design_{side}"])
+            assert rec["design_unit"] == by_item.loc[gov, "unit"]
+            assert rec["design_basis"] == by_item.loc[gov, f"design_basis_{side}"]
             for item, head in columns:
                 assert float(rec[head]) == got[item]          # the same double
             gov_head = dict(columns)[gov]
@@ -236,7 +243,9 @@ def test_load_sets_file_flags_a_history_that_differs_and_is_removed_when_empty(
     data = load_campaign(d)
     out = write_concurrent_csv(d, data, summary, {"atlas_centaur": "Sta 412"})
     header, body = _read_csv(out)
-    flags = {(r[4], int(r[5])): r[header.index("reproduces_extreme")] for r in body}
+    col = header.index
+    flags = {(r[col("governing_item")], int(r[col("case_id")])): r[col("reproduces_extreme")]
+             for r in body}
     assert flags[(gov, case)] == "False"
     assert sum(v == "False" for v in flags.values()) == 1
     # no interface with a load set: no file, and the earlier one is gone (it would
