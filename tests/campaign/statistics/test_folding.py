@@ -104,3 +104,80 @@ def test_interface_items_are_never_folded_into_internal_ones(folded_dir):
     by_item = st.set_index("item")
     for name in ("P_21-22_at21", "M_21-22_at21:pitch", "M_21-22_at21:yaw", "V_12-13_at12:yaw"):
         assert by_item.loc[name, "duplicate_of"] == "" and not by_item.loc[name, "zero"]
+
+
+def _fold_every_row(x_max, x_min, quantity, unit, prefer=None, zero_rtol=1e-9,
+                    duplicate_rtol=1e-9):
+    """The duplicate search without the probe rows: each item against every
+    representative on every row (the reference :func:`fold_items` must equal)."""
+    both = np.vstack([x_max, x_min])
+    finite = np.isfinite(both)
+    has = finite.any(axis=0)
+    n_items = both.shape[1]
+    scale = np.zeros(n_items)
+    scale[has] = np.max(np.where(finite[:, has], np.abs(both[:, has]), 0.0), axis=0)
+    zero, dup = np.zeros(n_items, bool), np.full(n_items, -1)
+    keys = [f"{a}\x00{b}" for a, b in zip(quantity, unit)]
+    for key in dict.fromkeys(keys):
+        cols = np.flatnonzero([k == key for k in keys])
+        cols = cols[has[cols]]
+        if prefer is not None:
+            cols = cols[np.argsort(~np.asarray(prefer)[cols], kind="stable")]
+        if not cols.size:
+            continue
+        z = scale[cols] <= zero_rtol * scale[cols].max()
+        zero[cols[z]] = True
+        reps = []
+        for j in cols[~z]:
+            for r in reps:
+                same = np.array_equal(finite[:, r], finite[:, j])
+                with np.errstate(invalid="ignore"):
+                    d = np.where(finite[:, j], np.abs(both[:, r] - both[:, j]), 0.0)
+                if same and np.all(d <= duplicate_rtol * max(scale[r], scale[j])):
+                    dup[j] = r
+                    break
+            else:
+                reps.append(j)
+    return zero, dup
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_probe_rows_find_the_duplicates_of_the_whole_comparison(seed):
+    """Copies, round-off copies, near-copies that differ only after the probe rows (late
+    cases, or the minima), missing cases that differ only late, zero items, preferred
+    items: the same zero flags and representatives as comparing every row."""
+    from mcloads.campaign.statistics.folding import PROBE_ROWS
+
+    rng = np.random.default_rng(seed)
+    # fewer cases than probe rows (the probe holds minima too), and more (late differences)
+    n_cases, n_base = (5, 12, 40, 40, 60, 60)[seed], 12
+    assert (n_cases > PROBE_ROWS) == (seed >= 2)
+    base_max = rng.normal(1e4, 3e3, (n_cases, n_base))
+    base_min = base_max - np.abs(rng.normal(2e3, 5e2, (n_cases, n_base)))
+    cols_max, cols_min = [base_max], [base_min]
+    for _ in range(30):
+        k = int(rng.integers(n_base))
+        a, b = base_max[:, k].copy(), base_min[:, k].copy()
+        kind = rng.integers(5)
+        if kind == 1:
+            a *= 1 + 1e-13 * rng.standard_normal(n_cases)     # round-off copy
+        elif kind == 2:                                       # differs after the probe rows
+            a[-1] *= 1 + 1e-6
+        elif kind == 3:
+            b[int(rng.integers(n_cases))] *= 1 + 1e-6          # differs in a minimum only
+        elif kind == 4:
+            a[-1] = b[-1] = np.nan                           # a late case missing
+        cols_max.append(a[:, None])
+        cols_min.append(b[:, None])
+    x_max, x_min = np.hstack(cols_max), np.hstack(cols_min)
+    x_max[:, 3] = x_min[:, 3] = 1e-12 * rng.standard_normal(n_cases)   # a zero item
+    n = x_max.shape[1]
+    quantity = list(rng.choice(["moment", "shear"], n, p=[0.8, 0.2]))
+    unit = ["lbf-in" if q == "moment" else "lbf" for q in quantity]
+    prefer = rng.random(n) < 0.2
+    for pre in (None, prefer):
+        f = fold_items(x_max, x_min, quantity, unit, prefer=pre)
+        zero, dup = _fold_every_row(x_max, x_min, quantity, unit, prefer=pre)
+        np.testing.assert_array_equal(f.zero, zero)
+        np.testing.assert_array_equal(f.duplicate_of, dup)
+    assert (f.duplicate_of >= 0).sum() >= 5            # copies were found
