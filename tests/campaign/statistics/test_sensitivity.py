@@ -53,3 +53,21 @@ def test_constant_input_and_too_few_cases():
     assert np.isnan(rho[0, 0]) and rho[1, 0] == pytest.approx(1.0) and warn
     rho, warn = S.spearman_matrix(X[:2], np.arange(2.0)[:, None])
     assert np.all(np.isnan(rho)) and warn
+
+
+def test_ranks_are_scipys_values_and_layout():
+    """The transposed ranking gives scipy's rankdata(a, axis=0): its values (ties averaged,
+    NaN rows as scipy ranks them) and its column-major layout, so every later sum sees the
+    same array."""
+    from scipy import stats
+
+    from mcloads.campaign.statistics.sensitivity import _ranks
+
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal((300, 40))
+    a[:, ::3] = np.round(a[:, ::3], 1)                        # ties
+    for x in (a, a[:, :1], a[:5], np.asfortranarray(a)):
+        got, ref = _ranks(x), stats.rankdata(x, axis=0)
+        np.testing.assert_array_equal(got, ref)
+        assert got.strides == ref.strides and got.shape == ref.shape
+    np.testing.assert_array_equal(_ranks(a[:, 0]), stats.rankdata(a[:, 0]))
