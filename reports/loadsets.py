@@ -122,12 +122,26 @@ def _value(x):
     return v if v == v and abs(v) != float("inf") else ""
 
 
+FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+"""A text cell starting with one of these would be a formula in a spreadsheet."""
+
+
+def _text_cell(v):
+    """A text cell as written: user text (interface labels, the campaign name) that a
+    spreadsheet would run as a formula gets a leading apostrophe (OWASP's CSV-injection
+    rule); numbers, booleans and other text as they are."""
+    if isinstance(v, str) and v.startswith(FORMULA_START):
+        return "'" + v
+    return v
+
+
 def write_concurrent_csv(out_dir, data: CampaignData, summary: pd.DataFrame,
                          titles: dict) -> Path | None:
     """Write ``out_dir/concurrent_loads.csv`` (atomically) and return its path; None, with
     any earlier file of that name removed (it would disagree with the report), when no
     interface has a load set. Values are the doubles of the histories, written with
-    Python's shortest round-trip repr (reading the file back gives the same bits)."""
+    Python's shortest round-trip repr (reading the file back gives the same bits); text
+    that a spreadsheet would take for a formula is quoted (:func:`_text_cell`)."""
     path = Path(out_dir) / FILES["concurrent"]
     header, rows = concurrent_csv_rows(data, summary, titles)
     if not rows:
@@ -137,6 +151,6 @@ def write_concurrent_csv(out_dir, data: CampaignData, summary: pd.DataFrame,
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     for r in rows:
-        w.writerow([repr(float(v)) if isinstance(v, float) else v for v in r])
+        w.writerow([repr(float(v)) if isinstance(v, float) else _text_cell(v) for v in r])
     write_atomic(path, buf.getvalue().encode("utf-8"))
     return path

@@ -189,7 +189,7 @@ def test_load_sets_file_holds_the_report_rows_at_full_precision(rerun_dir, tmp_p
     one field."""
     data = load_campaign(rerun_dir)
     summary = data.item_summary()
-    titles = {"atlas_centaur": 'Sta 412, "A/C"', "centaur_surveyor": "Sta 173"}
+    titles = {"atlas_centaur": 'Sta 412, "A/C"', "centaur_surveyor": "=HYPERLINK(\"x\")"}
     path = write_concurrent_csv(tmp_path, data, summary, titles)
     assert path == tmp_path / "concurrent_loads.csv"
     header, body = _read_csv(path)
@@ -206,8 +206,9 @@ def test_load_sets_file_holds_the_report_rows_at_full_precision(rerun_dir, tmp_p
         assert len(mine) == len(rows) == 6
         for r, (load, gov, side, side_text, case, t, got) in zip(mine, rows):
             rec = dict(zip(header, r))
+            label = "'" + title if title.startswith("=") else title    # never a formula
             assert (rec["interface_label"], rec["load"], rec["side"], rec["governing_item"],
-                    int(rec["case_id"]), float(rec["time [s]"])) == (title, load, side_text,
+                    int(rec["case_id"]), float(rec["time [s]"])) == (label, load, side_text,
                                                                      gov, case, t)
             assert rec["reproduces_extreme"] == "True"
             # the campaign, flagged a smoke run on every row, and the row's design value
