@@ -36,6 +36,11 @@ def test_smoke_run_through_the_cli(tmp_path):
     assert list((out / "histories").glob("case-*.parquet"))  # governing cases rerun
     html = (out / "report.html").read_text()
     assert "SMOKE RUN" in html
+    # the interfaces' load sets for stress, each row saying it is a smoke run
+    loads = pd.read_csv(out / "concurrent_loads.csv")
+    assert f"mcloads: concurrent load sets: {out / 'concurrent_loads.csv'}" in text
+    assert len(loads) == 12 and loads["smoke_run"].all() and (loads["n_cases"] == 16).all()
+    assert set(loads["interface"]) == {"atlas_centaur", "centaur_surveyor"}
     # what the smoke run hands a reviewer: no absurd and no unconservative design value, the
     # interfaces' design loads first in the printed governing list (issue 12)
     from small_campaign import design_value_problems
