@@ -463,6 +463,10 @@ def _fit_params(family, pr: _Prepared, cols: np.ndarray):
                  "unbounded for c < 1)" for i in np.flatnonzero(th[:, 0] <= 1.0 + 1e-9)]
     if family == "gev":
         warn += [f"item {cols[i]}: gev shape at its bound xi = -1" for i in np.flatnonzero(th[:, 2] <= -1 + 1e-9)]
+        hi = _UPPER["gev"][2]
+        warn += [f"item {cols[i]}: gev shape at its bound xi = {hi:g} (the data ask for a heavier "
+                 "tail than the fit allows, e.g. many cases at one extreme: a point mass)"
+                 for i in np.flatnonzero(th[:, 2] >= hi - 1e-9)]
     return th, warn
 
 

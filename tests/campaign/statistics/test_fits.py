@@ -201,3 +201,21 @@ def test_maxima_minima_concurrent_sides_are_the_serial_bits():
                 np.testing.assert_array_equal(a.params[k], b.params[k], err_msg=f"{side} {fam} {k}")
             assert a.warnings == b.warnings
     assert serial["min"]["gev"].warnings or serial["max"]["normal"].warnings  # the constant item
+
+
+def test_gev_at_its_upper_shape_bound_says_why():
+    """A point mass (most cases at one value, a few above: the per-case maximum of a load
+    whose peak is its static value in most cases) drives the GEV shape to its upper bound
+    xi = 2; the fit says so beside 'did not converge' (which the design rule reads: its
+    behaviour is unchanged), and an interior fit says neither."""
+    rng = np.random.default_rng(0)
+    x = np.full(500, 1000.0) + 1e-9 * rng.standard_normal(500)
+    k = rng.choice(500, 40, replace=False)
+    x[k] += 5 * np.abs(rng.standard_normal(40))
+    good = stats.genextreme.rvs(-0.1, loc=10, scale=2, size=500, random_state=1)
+    r = F.fit_family("gev", np.column_stack([x, good]))
+    assert r.params["xi"][0] == 2.0 and abs(r.params["xi"][1] - 0.1) < 0.1
+    assert "item 0: gev ML did not converge" in r.warnings
+    assert any(w.startswith("item 0: gev shape at its bound xi = 2 (") and "point mass" in w
+               for w in r.warnings)
+    assert not any(w.startswith("item 1:") for w in r.warnings)
