@@ -36,7 +36,7 @@ def _fig(doc, sec, fig, caption, html, pdf):
         sec.blocks.append(Para(f"(figure not available: {caption})", "note"))
         return
     if not doc.draw_figures:  # a text-only report (build_report(figures=False))
-        fig.clear()
+        F.discard(fig)
         sec.blocks.append(Para(f"(figure omitted in this text-only report: {caption})", "note"))
         return
     block = doc.figure(sec, caption, None, None)

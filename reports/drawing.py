@@ -107,7 +107,7 @@ class FigureDrawer:
                 block.png, block.rgba = self._conn.recv()
                 self._sent.pop(0)
                 self.drawn_by_helper += 1
-                fig.clear()
+                F.discard(fig)
             except Exception:  # a dead or stalled helper: its figures drawn here
                 left, self._sent = self._sent, []
                 self._close()

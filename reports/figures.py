@@ -129,7 +129,8 @@ def _legend_below(fig, axes, ncol: int, fontsize: float | None = None):
 
 
 def render(fig: Figure, html: bool, pdf: bool):
-    """``(png bytes or None, RGBA array or None)`` from ONE draw; the figure is cleared.
+    """``(png bytes or None, RGBA array or None)`` from ONE draw; the figure is emptied
+    (:func:`discard`).
 
     The figure is drawn once at ``HTML_DPI``; the PNG for the HTML and the pixels placed
     in the PDF are the same raster (drawing is the cost, encoding is cheap).
@@ -145,8 +146,20 @@ def render(fig: Figure, html: bool, pdf: bool):
         buf = io.BytesIO()
         Image.fromarray(rgba[..., :3]).save(buf, format="PNG", optimize=False)
         png = buf.getvalue()
-    fig.clear()
+    discard(fig)
     return png, (rgba if pdf else None)
+
+
+def discard(fig: Figure) -> None:
+    """Empty a figure that is done with: its Axes removed, then the rest cleared.
+
+    ``Figure.clear`` alone calls ``Axes.clear`` on every Axes first, which rebuilds its
+    ticks and spines only to drop them (a tenth of a figure's drawing time); removed
+    without it, they go with the figure.
+    """
+    for ax in tuple(fig.axes):
+        fig.delaxes(ax)
+    fig.clear()
 
 
 # -- model ------------------------------------------------------------------------------

@@ -22,7 +22,10 @@ from pathlib import Path
 
 from .atomic import replace_atomically
 from .document import Document, Fig, Para, Table
-from .figures import HTML_DPI, Figure, FigureCanvasAgg, matplotlib
+import matplotlib.artist
+import matplotlib.text
+
+from .figures import HTML_DPI, Figure, FigureCanvasAgg, discard, matplotlib
 from .pdfoutline import OutlineEntry, add_outline
 
 PAGE_W, PAGE_H = 8.5, 11.0
@@ -427,20 +430,17 @@ def _write_pages(doc: Document, pages: list, path: Path) -> int:
 
                 def Y(y):
                     return 1.0 - y / PAGE_H
+                texts = []  # (x, y [in from the top], string, size, weight, color, family, ha)
                 for kind, a in ops:
                     if kind == "text":
                         x, y, s, size, weight, color, family = a
-                        kw = {"family": family} if family else {}
-                        fig.text(x / PAGE_W, Y(y), s, fontsize=size, weight=weight,
-                                 color=color, va="baseline", ha="left", parse_math=False, **kw)
+                        texts.append((x, y, s, size, weight, color, family, "left"))
                     elif kind == "rtext":
                         x, y, s, size = a
-                        fig.text(x / PAGE_W, Y(y), s, fontsize=size, va="baseline",
-                                 ha="right", parse_math=False)
+                        texts.append((x, y, s, size, "normal", None, None, "right"))
                     elif kind == "ctext":
                         x, y, s, size = a
-                        fig.text(x / PAGE_W, Y(y), s, fontsize=size, va="baseline",
-                                 ha="center", color="white", weight="bold", parse_math=False)
+                        texts.append((x, y, s, size, "bold", "white", None, "center"))
                     elif kind == "rect":
                         x, y, w, h, color = a
                         fig.patches.append(matplotlib.patches.Rectangle(
@@ -451,8 +451,59 @@ def _write_pages(doc: Document, pages: list, path: Path) -> int:
                         ax = fig.add_axes((x / PAGE_W, Y(y + h), w / PAGE_W, h / PAGE_H))
                         ax.imshow(rgba, interpolation="none")  # embedded as drawn (no resampling)
                         ax.set_axis_off()
-                fig.text(0.5, 0.4 / PAGE_H, f"{doc.footer}  —  page {k} of {n}",
-                         fontsize=6.5, ha="center", color="#555555", parse_math=False)
+                texts.append((PAGE_W / 2, PAGE_H - 0.4, f"{doc.footer}  —  page {k} of {n}",
+                              6.5, "normal", "#555555", None, "center"))
+                fig.add_artist(_PageText(texts))
                 pdf.savefig(fig)
-                fig.clear()
+                discard(fig)
     return n
+
+
+class _PageText(matplotlib.artist.Artist):
+    """Every string of one page as one artist: one ``draw_text`` call per string, at its
+    baseline, aligned left, right or centred; the calls ``Figure.text(..., va="baseline",
+    parse_math=False)`` makes for one line of text, without a Text object and its layout
+    per string (which was most of the PDF's time). A string with a line break, which a
+    Text would set on several lines, is drawn as a Text."""
+
+    zorder = 3  # where Figure.text puts its strings: above the rectangles and images
+
+    def __init__(self, texts):
+        super().__init__()
+        self._texts = texts
+
+    def draw(self, renderer):
+        if not self.get_visible():
+            return
+        from matplotlib.colors import to_rgba
+        from matplotlib.font_manager import FontProperties
+
+        fig = self.get_figure(root=True)
+        trans = fig.transFigure
+        props: dict = {}
+        gc = renderer.new_gc()
+        gc.set_antialiased(matplotlib.rcParams["text.antialiased"])
+        for x, y, s, size, weight, color, family, ha in self._texts:
+            if not s:
+                continue
+            if "\n" in s:
+                t = matplotlib.text.Text(x / PAGE_W, 1.0 - y / PAGE_H, s, fontsize=size,
+                                         weight=weight, va="baseline", ha=ha,
+                                         parse_math=False, transform=trans,
+                                         **({"family": family} if family else {}),
+                                         **({"color": color} if color else {}))
+                t.set_figure(fig)
+                t.draw(renderer)
+                continue
+            key = (size, weight, family)
+            prop = props.get(key)
+            if prop is None:
+                prop = props[key] = FontProperties(
+                    **({"family": family} if family else {}), size=size, weight=weight)
+            px, py = trans.transform((x / PAGE_W, 1.0 - y / PAGE_H))
+            if ha != "left":
+                w = renderer.get_text_width_height_descent(s, prop, ismath=False)[0]
+                px -= w if ha == "right" else w / 2
+            gc.set_foreground(to_rgba(color or matplotlib.rcParams["text.color"]), isRGBA=True)
+            renderer.draw_text(gc, px, py, s, prop, 0.0, ismath=False)
+        gc.restore()

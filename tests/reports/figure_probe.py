@@ -2,7 +2,7 @@
 
 :func:`probing` wraps ``mcloads.reports.figures.render`` (the one place a report figure
 is drawn) for the duration of a report build. Each figure is drawn by the report's own
-``render``, with the report's layout and dpi; just before ``render`` clears it, a
+``render``, with the report's layout and dpi; just before ``render`` empties it, a
 :class:`FigureSnapshot` is taken: the window extent of every text artist that was actually
 drawn (a patched ``Text.draw`` records them, so tick labels outside the view, hidden axes
 and empty strings are not counted), the axes' boxes, the legends' boxes and the plotted
@@ -204,13 +204,12 @@ def _figure_functions(F) -> list[str]:
 def probing():
     """Within the block every figure the report renders is recorded; yields the list of
     :class:`FigureSnapshot` (in drawing order, so figure k is ``snaps[k - 1]``)."""
-    from matplotlib.figure import Figure
     from matplotlib.text import Text
 
     from mcloads.reports import figures as F
 
     snaps: list[FigureSnapshot] = []
-    saved = {"render": F.render, "Text.draw": Text.draw}
+    saved = {"render": F.render, "discard": F.discard, "Text.draw": Text.draw}
     drawn: list = []
 
     def text_draw(self, renderer):
@@ -233,18 +232,18 @@ def probing():
         number = len(snaps) + 1
         kind = getattr(fig, "_probe_kind", "?")
 
-        def clear(*a, **kw):     # render clears the figure right after drawing it
-            snaps.append(snapshot(fig, list(drawn), number, kind))
-            del fig.clear
-            return Figure.clear(fig, *a, **kw)
+        def discard(f):          # render empties the figure right after drawing it
+            if f is fig:
+                snaps.append(snapshot(fig, list(drawn), number, kind))
+            return saved["discard"](f)
 
-        fig.clear = clear
+        F.discard = discard
         Text.draw = text_draw
         try:
             return saved["render"](fig, html, pdf)
         finally:
             Text.draw = saved["Text.draw"]
-            fig.__dict__.pop("clear", None)
+            F.discard = saved["discard"]
 
     names = _figure_functions(F)
     for n in names:

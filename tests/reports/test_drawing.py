@@ -83,3 +83,17 @@ def test_no_helper_from_a_script_without_a_file(monkeypatch):
     assert D.helper_wanted() is False
     monkeypatch.setenv("MCLOADS_REPORT_WORKERS", "1")
     assert D.helper_wanted() is True
+
+
+def test_render_empties_the_figure_and_draws_the_same_pixels():
+    """``render`` empties the figure it drew (``figures.discard``: its Axes removed without
+    ``Axes.clear``); the raster is the one a second, untouched copy of the figure gives."""
+    import pickle
+
+    fig = _make_figures()[0]
+    twin = pickle.loads(pickle.dumps(fig))  # the helper process receives figures so
+    F.FigureCanvasAgg(twin)
+    png, rgba = F.render(fig, True, True)
+    assert fig.axes == [] and fig.texts == [] and fig.legends == []
+    png2, rgba2 = F.render(twin, True, True)
+    assert png == png2 and np.array_equal(rgba, rgba2)
