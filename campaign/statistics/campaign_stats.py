@@ -808,16 +808,20 @@ def _dropback_table(events, items, case_ids, X, p, c, info, stats_df, meta_items
     return pd.DataFrame(rows, columns=list(DROPBACK_COLUMNS))
 
 
-def _design_checkpoints(n_cases: int) -> list[int]:
-    """Prefixes of the design rows: the convergence checkpoints whose GEV pivot tables are
-    free or shared with another prefix -- n < design.N_FIT_MIN (small-n rule, no table),
-    n >= tolerance.PIVOT_N_MAX (every such n uses the n = 400 table) -- and the last one
-    (the table statistics.parquet needs anyway). Each other prefix 50 <= n < 400 needs its
-    own tables: ~35 s CPU per prefix on the default campaign (docs/statistics.md)."""
+def _design_checkpoints(n_cases: int, p: float, c: float) -> list[int]:
+    """Prefixes of the design rows: every convergence checkpoint at the default P and C,
+    whose GEV pivot factors for n >= 100 ship with the package (``tolerance.
+    SHIPPED_PIVOT_FACTORS``). At another P or C, those whose factors are free or shared with
+    another prefix -- n < design.N_FIT_MIN (small-n rule, no table), n >=
+    tolerance.PIVOT_N_MAX (every such n uses the n = 400 table) -- and the last one (the
+    table statistics.parquet needs anyway): each other prefix 100 <= n < 400 would simulate
+    its own tables, ~35 s CPU per prefix on the default campaign (docs/statistics.md)."""
     from .design import N_FIT_MIN
-    from .tolerance import PIVOT_N_MAX
+    from .tolerance import CONFIDENCE_DEFAULT, P_DEFAULT, PIVOT_N_MAX
 
     ns = checkpoints(n_cases)
+    if float(p) == P_DEFAULT and float(c) == CONFIDENCE_DEFAULT:
+        return [int(n) for n in ns]
     return [int(n) for n in ns if n < N_FIT_MIN or n >= PIVOT_N_MAX or n == ns[-1]]
 
 
@@ -836,7 +840,7 @@ def _design_convergence_rows(items, info, X, p, c, rng, n_boot, level, sel, stat
     from .design import N_FIT_MIN
     from .tolerance import min_cases_for_max
 
-    ns = _design_checkpoints(X["max"].shape[0])
+    ns = _design_checkpoints(X["max"].shape[0], p, c)
     need = min_cases_for_max(p, c)
     for n in ns:
         xs = {s: X[s][:n][:, cols] for s in SIDES}

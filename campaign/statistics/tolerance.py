@@ -420,9 +420,40 @@ def _pivot_cache_dir():
     return Path(root) / "pivot"
 
 
+def pivot_key(family: str, n: int, shape: float, p: float, confidence: float) -> str:
+    """Name of one simulated grid point: family, n, shape, P, C, samples and
+    :data:`PIVOT_CACHE_VERSION` (the cache file is this name plus ``.json``)."""
+    return (f"{family}-n{int(n)}-s{float(shape)!r}-p{float(p)!r}-c{float(confidence)!r}"
+            f"-m{PIVOT_SAMPLES[family]}-v{PIVOT_CACHE_VERSION}")
+
+
+SHIPPED_PIVOT_FACTORS = "pivot_factors.json"
+"""Package file of simulated factors (:mod:`.pivot_table` writes it): the whole grid of the
+default P and C for 100 <= n <= 400, so that a first campaign on a new machine does not
+spend a minute simulating them (the same numbers: each factor is a pure function of its key,
+and a test recomputes some)."""
+
+
+@lru_cache(maxsize=1)
+def _shipped_pivot_factors() -> dict:
+    """``{pivot_key: factor}`` of :data:`SHIPPED_PIVOT_FACTORS`; empty when the file is
+    missing or of another :data:`PIVOT_CACHE_VERSION`."""
+    import json
+    from importlib.resources import files
+
+    try:
+        data = json.loads(files(__package__).joinpath(SHIPPED_PIVOT_FACTORS).read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(data, dict) or data.get("version") != PIVOT_CACHE_VERSION:
+        return {}
+    return dict(data.get("factors", {}))
+
+
 @lru_cache(maxsize=8192)
 def _pivot_factor_at(family: str, n: int, shape: float, p: float, confidence: float) -> float:
-    """The simulated factor of one grid point, kept on disk (:func:`_pivot_cache_dir`).
+    """The simulated factor of one grid point: shipped (:data:`SHIPPED_PIVOT_FACTORS`), else
+    kept on disk (:func:`_pivot_cache_dir`).
 
     The factor is a pure function of its key (the simulation is seeded by family and n), so
     the cache changes no result, only the time: a point costs 0.3-2.5 s of fits, and every
@@ -432,8 +463,11 @@ def _pivot_factor_at(family: str, n: int, shape: float, p: float, confidence: fl
     import json
     import os
 
-    key = (f"{family}-n{int(n)}-s{float(shape)!r}-p{float(p)!r}-c{float(confidence)!r}"
-           f"-m{PIVOT_SAMPLES[family]}-v{PIVOT_CACHE_VERSION}.json")
+    stem = pivot_key(family, n, shape, p, confidence)
+    k = _shipped_pivot_factors().get(stem)
+    if k is not None:
+        return float(k)
+    key = stem + ".json"
     path = _pivot_cache_dir() / key
     try:
         return float(json.loads(path.read_text())["k"])

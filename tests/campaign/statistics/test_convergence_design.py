@@ -141,3 +141,44 @@ def test_band_quantiles_equal_nanquantile():
     assert np.array_equal(_band_quantiles(a, [0.05, 0.95]), ref, equal_nan=True)
     b = rng.normal(size=(50, 7))
     assert np.array_equal(_band_quantiles(b, [0.05, 0.95]), np.quantile(b, [0.05, 0.95], axis=0))
+
+
+def test_design_rows_at_every_checkpoint_where_the_pivot_factors_ship():
+    """At the default P99.865/90 the GEV pivot factors of n >= 100 ship with the package, so
+    every convergence checkpoint gets its design row; at another P or C a prefix
+    100 <= n < 400 would simulate its own tables and only the cheap ones and the last are
+    kept."""
+    assert CS._design_checkpoints(300, 0.99865, 0.90) == list(CS.checkpoints(300))
+    assert CS._design_checkpoints(300, 0.99865, 0.95) == [30, 60, 90, 300]
+    assert CS._design_checkpoints(1000, 0.999, 0.90) == [400, 500, 600, 700, 800, 900, 1000]
+
+
+def test_fitted_prefixes_carry_the_rule_on_their_cases(tmp_path, monkeypatch):
+    """A 200-case campaign: the prefixes 100..200 are fitted (GEV pivot or normal bound) and
+    each row is the design rule on the first n cases; no pivot factor is simulated."""
+    import test_stats_store as S
+
+    from mcloads.campaign.statistics import tolerance as T
+
+    monkeypatch.setattr(S, "N_CASES", 200)
+    S._make_campaign(tmp_path)
+    monkeypatch.setenv("MCLOADS_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(T, "_simulate_pivot_factor",
+                        lambda *a: pytest.fail(f"pivot factor simulated: {a}"))
+    T._pivot_factor_at.cache_clear()
+    try:
+        out = CS.compute_campaign_statistics(tmp_path, n_boot=10, write=False)
+    finally:
+        T._pivot_factor_at.cache_clear()
+    rows = _design_rows(out["convergence"])
+    assert sorted(rows["n"].unique()) == list(CS.checkpoints(200))
+    from mcloads.campaign.store import CampaignStore
+
+    item = "M_21-22_at21:pitch"
+    w = CampaignStore(tmp_path).wide("max", items=[item])[item].to_numpy(float)
+    for n in (100, 140, 180):
+        r = rows[(rows["item"] == item) & (rows["side"] == "max") & (rows["n"] == n)].iloc[0]
+        dr = design_values(w[:n, None], "max")
+        assert r["basis"] == "fitted" == dr.basis[0]
+        assert r["value"] == dr.value[0] and r["family"] == dr.family[0]
+        assert np.isnan(r["lo"]) and np.isnan(r["hi"])  # fitted prefixes carry no band
