@@ -24,9 +24,13 @@ def test_the_shipped_grid_is_whole():
 @pytest.mark.parametrize("point", [("gumbel", 100, 0.0), ("gev", 100, 0.1), ("gev", 100, 2.0),
                                    ("weibull", 110, 3.0)])
 def test_shipped_factors_are_the_simulated_ones(point):
-    """Bit for bit: a shipped factor is what this machine's simulation gives for its key."""
+    """A shipped factor is what the simulation gives for its key: bit for bit on the machine
+    that wrote the file (and on this development machine: the 105 user-cache entries it
+    shared with the file were equal); to 1e-9 wherever another CPU or libm rounds the fits'
+    last bits differently (the factor's Monte Carlo error is ~1e-2)."""
     args = (*point, T.P_DEFAULT, T.CONFIDENCE_DEFAULT)
-    assert T._shipped_pivot_factors()[T.pivot_key(*args)] == T._simulate_pivot_factor(*args)
+    shipped = T._shipped_pivot_factors()[T.pivot_key(*args)]
+    assert shipped == pytest.approx(T._simulate_pivot_factor(*args), rel=1e-9, abs=0.0)
 
 
 def test_shipped_factors_come_before_the_cache_and_other_points_are_simulated(tmp_path,
