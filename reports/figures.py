@@ -1075,8 +1075,10 @@ def _panel_grid(n_panels: int, ncol: int, width: float, height: float, pad: floa
 
 
 CONVERGENCE_BASIS = {"small-n": "C1", "fitted": "C0", "order-statistic": "C2",
-                     "observed-extreme": "C7"}
-"""Colour of each design basis in :func:`design_convergence` (band in the same colour)."""
+                     "observed-extreme": "C7", "component": "C4"}
+"""Colour of each design basis in :func:`design_convergence` (band in the same colour): one
+per basis the design rule gives a value with (``component``: a resultant raised to its
+components' design values)."""
 
 
 def _runs(labels) -> list[tuple[int, int]]:

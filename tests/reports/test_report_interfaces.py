@@ -377,6 +377,24 @@ def test_design_convergence_draws_each_basis_apart():
     assert [list(ln.get_xdata()) for ln in fig.axes[0].get_lines()] == [[30, 60, 90, 300]]
 
 
+def test_design_convergence_colours_every_basis_apart():
+    """Every basis with a design value has its own colour (a resultant's ``component``
+    points at 200 cases of the 2,000-case default were drawn in the fitted colour)."""
+    from mcloads.campaign.statistics.design import BASES
+    from mcloads.reports import figures as F
+
+    bases = [b for b in BASES if b != "none"]    # "none": no value, nothing drawn
+    assert set(bases) <= set(F.CONVERGENCE_BASIS)
+    assert len({F.CONVERGENCE_BASIS[b] for b in bases}) == len(bases)
+    c = pd.DataFrame({"n": [50, 200, 400, 1800, 2000], "value": [5.0, 5.5, 5.2, 4.9, 4.9],
+                      "lo": np.nan, "hi": np.nan,
+                      "basis": ["small-n", "component", "fitted", "observed-extreme",
+                                "order-statistic"]})
+    fig = F.design_convergence([("M res max", "lbf-in", c)])
+    colours = [ln.get_color() for ln in fig.axes[0].get_lines()]
+    assert colours == [F.CONVERGENCE_BASIS[b] for b in c["basis"]]
+
+
 def test_old_directory_without_new_columns_builds(copy_campaign):
     d = copy_campaign("itf-old")
     strip_interface_columns(d)
