@@ -83,3 +83,27 @@ def test_a_shipped_file_of_another_version_is_not_used(monkeypatch):
     finally:
         monkeypatch.undo()
         T._shipped_pivot_factors.cache_clear()
+
+
+def test_the_writer_makes_a_file_the_reader_takes(tmp_path, monkeypatch):
+    """``python -m mcloads.campaign.statistics.pivot_table`` on a two-point grid: the file
+    has the current version and the simulated factors under their keys, and the reader
+    returns them."""
+    import importlib.resources
+    import json
+
+    points = [("gumbel", 30, 0.0, T.P_DEFAULT, T.CONFIDENCE_DEFAULT),
+              ("gev", 30, 0.1, T.P_DEFAULT, T.CONFIDENCE_DEFAULT)]
+    monkeypatch.setattr(pivot_table, "grid_points", lambda: list(points))
+    out = tmp_path / T.SHIPPED_PIVOT_FACTORS
+    assert pivot_table.main(["--workers", "1", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["version"] == T.PIVOT_CACHE_VERSION
+    assert data["factors"] == {T.pivot_key(*pt): T._simulate_pivot_factor(*pt) for pt in points}
+    monkeypatch.setattr(importlib.resources, "files", lambda pkg: tmp_path)
+    T._shipped_pivot_factors.cache_clear()
+    try:
+        assert T._shipped_pivot_factors() == data["factors"]
+    finally:
+        monkeypatch.undo()
+        T._shipped_pivot_factors.cache_clear()
