@@ -20,11 +20,11 @@ import functools
 import textwrap
 from pathlib import Path
 
-from .atomic import replace_atomically
-from .document import Document, Fig, Para, Table
 import matplotlib.artist
 import matplotlib.text
 
+from .atomic import replace_atomically
+from .document import Document, Fig, Para, Table
 from .figures import HTML_DPI, Figure, FigureCanvasAgg, discard, matplotlib
 from .pdfoutline import OutlineEntry, add_outline
 
@@ -427,9 +427,6 @@ def _write_pages(doc: Document, pages: list, path: Path) -> int:
             for k, ops in enumerate(pages, start=1):
                 fig = Figure(figsize=(PAGE_W, PAGE_H))
                 FigureCanvasAgg(fig)
-
-                def Y(y):
-                    return 1.0 - y / PAGE_H
                 texts = []  # (x, y [in from the top], string, size, weight, color, family, ha)
                 for kind, a in ops:
                     if kind == "text":
@@ -444,11 +441,11 @@ def _write_pages(doc: Document, pages: list, path: Path) -> int:
                     elif kind == "rect":
                         x, y, w, h, color = a
                         fig.patches.append(matplotlib.patches.Rectangle(
-                            (x / PAGE_W, Y(y + h)), w / PAGE_W, h / PAGE_H,
+                            (x / PAGE_W, _figure_y(y + h)), w / PAGE_W, h / PAGE_H,
                             transform=fig.transFigure, color=color, lw=0, zorder=-1))
                     elif kind == "image":
                         x, y, w, h, rgba = a
-                        ax = fig.add_axes((x / PAGE_W, Y(y + h), w / PAGE_W, h / PAGE_H))
+                        ax = fig.add_axes((x / PAGE_W, _figure_y(y + h), w / PAGE_W, h / PAGE_H))
                         ax.imshow(rgba, interpolation="none")  # embedded as drawn (no resampling)
                         ax.set_axis_off()
                 texts.append((PAGE_W / 2, PAGE_H - 0.4, f"{doc.footer}  —  page {k} of {n}",
@@ -457,6 +454,11 @@ def _write_pages(doc: Document, pages: list, path: Path) -> int:
                 pdf.savefig(fig)
                 discard(fig)
     return n
+
+
+def _figure_y(y: float) -> float:
+    """A page position ``y`` [in from the top] as a figure fraction from the bottom."""
+    return 1.0 - y / PAGE_H
 
 
 class _PageText(matplotlib.artist.Artist):
@@ -487,7 +489,7 @@ class _PageText(matplotlib.artist.Artist):
             if not s:
                 continue
             if "\n" in s:
-                t = matplotlib.text.Text(x / PAGE_W, 1.0 - y / PAGE_H, s, fontsize=size,
+                t = matplotlib.text.Text(x / PAGE_W, _figure_y(y), s, fontsize=size,
                                          weight=weight, va="baseline", ha=ha,
                                          parse_math=False, transform=trans,
                                          **({"family": family} if family else {}),
@@ -500,7 +502,7 @@ class _PageText(matplotlib.artist.Artist):
             if prop is None:
                 prop = props[key] = FontProperties(
                     **({"family": family} if family else {}), size=size, weight=weight)
-            px, py = trans.transform((x / PAGE_W, 1.0 - y / PAGE_H))
+            px, py = trans.transform((x / PAGE_W, _figure_y(y)))
             if ha != "left":
                 w = renderer.get_text_width_height_descent(s, prop, ismath=False)[0]
                 px -= w if ha == "right" else w / 2
